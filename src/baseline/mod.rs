@@ -1,0 +1,1 @@
+//! MPEG-4-style baseline codec (being written).

@@ -1,0 +1,1 @@
+//! The SIB encoder (being written).

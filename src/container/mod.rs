@@ -1,0 +1,1 @@
+//! The SIB container (being written).

@@ -1,0 +1,1 @@
+//! Built-in demo motion (being written).
