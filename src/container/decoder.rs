@@ -1,0 +1,875 @@
+//! The reference decoder: a push-based streaming parser (nom) and the whole-buffer
+//! and into-a-slice entry points built on it (spec section 7).
+//!
+//! Bytes are split into chunks with nom's *streaming* parsers: an `Incomplete` answer
+//! means "wait for more bytes", never an error. Once a whole chunk is present and its
+//! CRC verified, its payload is checked field by field in the spec's order and, for
+//! a segment, decoded into frames. The decoder holds at most one chunk plus the pose
+//! (spec 7.2): a chunk that arrives whole inside one `feed` call is parsed in place,
+//! without being copied.
+
+use nom::bytes::streaming::take;
+use nom::number::streaming::le_u32;
+use nom::Parser;
+
+use super::error::{err, ErrorCode, SibError};
+use super::format::*;
+use super::limits::Limits;
+use super::skel::parse_skel;
+use crate::motion::{FrameRate, Skeleton};
+
+/// What the decoder reports while it works.
+#[derive(Debug)]
+pub enum Event<'a> {
+    /// `HEAD` was read and validated.
+    Header(&'a FileHeader),
+    /// `skel` was read and validated, with the hierarchy level of each joint.
+    Skeleton(&'a Skeleton, &'a [u8]),
+    /// Frame `index` (all `M` source DOFs, source order) is reconstructed.
+    Frame { index: u32, values: &'a [f32] },
+    /// Recovery mode: frames `first_frame .. first_frame + count` cannot be
+    /// reconstructed (a damaged segment and the unanchored segments after it).
+    Lost { first_frame: u32, count: u32 },
+    /// An ancillary chunk the decoder does not know was skipped.
+    Skipped { chunk_type: [u8; 4], offset: u64, length: u32 },
+    /// `DONE` was read: the file is complete and valid.
+    End,
+}
+
+/// What to do after a damaged segment (spec 7.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Recovery {
+    /// Stop at the first error (the default).
+    #[default]
+    Strict,
+    /// Report the lost frames and resume at the next anchored segment.
+    ResumeAtAnchor,
+}
+
+/// Decoder configuration.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DecoderOptions {
+    pub limits: Limits,
+    pub recovery: Recovery,
+}
+
+/// One chunk split off the input.
+struct ChunkRef<'a> {
+    chunk_type: [u8; 4],
+    payload: &'a [u8],
+    crc_ok: bool,
+    /// Bytes the whole chunk occupies, framing included.
+    total: usize,
+}
+
+fn is_letter(b: u8) -> bool {
+    b.is_ascii_alphabetic()
+}
+
+/// Split one chunk off the front of `input` (which starts at absolute offset `at`).
+/// `Ok(None)`: not enough bytes yet.
+fn split_chunk<'a>(input: &'a [u8], at: u64, limits: &Limits) -> Result<Option<ChunkRef<'a>>, SibError> {
+    let framing = (le_u32::<_, nom::error::Error<&[u8]>>, take(4usize)).parse(input);
+    let (rest, (length, ty)) = match framing {
+        Ok(v) => v,
+        Err(nom::Err::Incomplete(_)) => return Ok(None),
+        Err(_) => unreachable!("streaming le_u32/take fail only with Incomplete"),
+    };
+    let chunk_type: [u8; 4] = [ty[0], ty[1], ty[2], ty[3]];
+    if !chunk_type.iter().all(|&b| is_letter(b)) {
+        return err(ErrorCode::BadChunkType, at + 4, format!("chunk type {chunk_type:02X?} is not four ASCII letters"));
+    }
+    if length > limits.max_chunk_bytes {
+        return err(
+            ErrorCode::LimitExceeded,
+            at,
+            format!("chunk length {length} exceeds the limit of {} bytes", limits.max_chunk_bytes),
+        );
+    }
+    let body = take::<_, _, nom::error::Error<&[u8]>>(length as usize + 4).parse(rest);
+    let (_, body) = match body {
+        Ok(v) => v,
+        Err(nom::Err::Incomplete(_)) => return Ok(None),
+        Err(_) => unreachable!("streaming take fails only with Incomplete"),
+    };
+    let (payload, crc_bytes) = body.split_at(length as usize);
+    let stored = u32::from_le_bytes([crc_bytes[0], crc_bytes[1], crc_bytes[2], crc_bytes[3]]);
+    let mut hasher = crc32fast::Hasher::new();
+    hasher.update(&chunk_type);
+    hasher.update(payload);
+    Ok(Some(ChunkRef { chunk_type, payload, crc_ok: hasher.finalize() == stored, total: 12 + length as usize }))
+}
+
+/// Parse and validate a `HEAD` payload starting at absolute offset `base`.
+pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibError> {
+    use nom::number::complete::{le_u16 as u16c, le_u32 as u32c, u8 as u8c};
+    if p.len() < HEAD_FIXED {
+        return err(ErrorCode::BadLength, base, format!("HEAD payload is {} bytes, at least {HEAD_FIXED} needed", p.len()));
+    }
+    type E<'a> = nom::error::Error<&'a [u8]>;
+    let (_, (major, minor, profile, bits, num, den, n, src, coded, fdf, nd)) =
+        (u8c::<_, E>, u8c, u8c, u8c, u32c, u32c, u32c, u16c, u16c, u16c, u16c)
+            .parse_complete(p)
+            .expect("24 bytes are present");
+    if major != VERSION_MAJOR {
+        return err(ErrorCode::UnsupportedVersion, base, format!("version {major}.{minor} is not supported (this decoder reads 1.x)"));
+    }
+    let profile = Profile::from_code(profile).ok_or_else(|| SibError::new(ErrorCode::BadField, base + 2, format!("profile {profile} is not 0 or 1")))?;
+    if !(1..=MAX_INDEX_BITS).contains(&bits) {
+        return err(ErrorCode::BadField, base + 3, format!("index_bits {bits} is not in 1..=16"));
+    }
+    if num == 0 {
+        return err(ErrorCode::BadField, base + 4, "rate_num must be at least 1");
+    }
+    if den == 0 {
+        return err(ErrorCode::BadField, base + 8, "rate_den must be at least 1");
+    }
+    if n == 0 {
+        return err(ErrorCode::BadField, base + 12, "frame_count must be at least 1");
+    }
+    if n > limits.max_frames {
+        return err(ErrorCode::LimitExceeded, base + 12, format!("frame_count {n} exceeds the limit {}", limits.max_frames));
+    }
+    if src == 0 || (profile == Profile::Mpeg4Bap && src > MPEG4_MAX_DOFS) {
+        return err(ErrorCode::BadField, base + 16, format!("source_dofs {src} is out of range for the profile"));
+    }
+    if src as u32 > limits.max_source_dofs {
+        return err(ErrorCode::LimitExceeded, base + 16, format!("source_dofs {src} exceeds the limit {}", limits.max_source_dofs));
+    }
+    if 4 * n as u64 * src as u64 > limits.max_decoded_bytes {
+        return err(ErrorCode::LimitExceeded, base + 12, format!("decoded size 4*{n}*{src} exceeds the limit of {} bytes", limits.max_decoded_bytes));
+    }
+    if coded > src {
+        return err(ErrorCode::BadField, base + 18, format!("coded_dofs {coded} exceeds source_dofs {src}"));
+    }
+    if fdf > coded {
+        return err(ErrorCode::BadField, base + 20, format!("fdf {fdf} exceeds coded_dofs {coded}"));
+    }
+    if nd == 0 {
+        return err(ErrorCode::BadField, base + 22, "segment_frames must be at least 1");
+    }
+    let (src_u, coded_u) = (src as usize, coded as usize);
+    let expected = head_payload_len(src_u, coded_u);
+    if p.len() != expected {
+        return err(ErrorCode::BadLength, base, format!("HEAD payload is {} bytes, its fields say {expected}", p.len()));
+    }
+    let mask_len = src_u.div_ceil(8);
+    let mask = &p[HEAD_FIXED..HEAD_FIXED + mask_len];
+    let mask_at = base + HEAD_FIXED as u64;
+    let set: u32 = mask.iter().map(|b| b.count_ones()).sum();
+    if !padding_is_zero(mask, src_u) {
+        return err(ErrorCode::BadDofMask, mask_at, "dof_mask padding bits are not zero");
+    }
+    if set != coded as u32 {
+        return err(ErrorCode::BadDofMask, base + 18, format!("coded_dofs is {coded} but dof_mask has {set} bits set"));
+    }
+    let order_at = HEAD_FIXED + mask_len;
+    let mut seen = vec![false; src_u];
+    let mut column_order = Vec::with_capacity(coded_u);
+    for j in 0..coded_u {
+        let o = order_at + 2 * j;
+        let k = u16::from_le_bytes([p[o], p[o + 1]]);
+        let ku = k as usize;
+        if ku >= src_u || !bit(mask, ku) || seen[ku] {
+            return err(ErrorCode::BadDofMask, base + o as u64, format!("column_order[{j}] = {k} is not a distinct coded DOF"));
+        }
+        seen[ku] = true;
+        column_order.push(k);
+    }
+    let pose_at = order_at + 2 * coded_u;
+    let mut initial_pose = Vec::with_capacity(src_u);
+    for k in 0..src_u {
+        let o = pose_at + 4 * k;
+        let v = f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]);
+        if !v.is_finite() {
+            return err(ErrorCode::NonFinite, base + o as u64, format!("initial_pose[{k}] is not finite"));
+        }
+        initial_pose.push(v);
+    }
+    Ok(FileHeader {
+        version_minor: minor,
+        profile,
+        index_bits: bits,
+        frame_rate: FrameRate::new(num, den),
+        frame_count: n,
+        source_dofs: src,
+        fdf,
+        segment_frames: nd,
+        column_order,
+        initial_pose,
+    })
+}
+
+/// The validated layout of one segment, ready to decode.
+struct SegmentPlan<'p> {
+    first_frame: u32,
+    rows: usize,
+    mode: CodingMode,
+    anchor: Option<&'p [u8]>,
+    /// Row bytes (after the table).
+    data: &'p [u8],
+    /// Largest |value| the segment can add in one row, for the overflow pre-check.
+    max_abs_value: f64,
+}
+
+/// The decoding state after `HEAD`.
+struct Body {
+    header: FileHeader,
+    pose: Vec<f32>,
+    next_frame: u32,
+    seen_segment: bool,
+    seen_skel: bool,
+    /// Recovery mode: the first frame not reconstructed since a damaged segment.
+    lost_from: Option<u32>,
+    /// Table scratch, padded to 256 entries so a `u8` index needs no bounds check.
+    table8: Box<[f32; 256]>,
+    /// Table scratch for 2-byte indices.
+    table16: Vec<f32>,
+    /// Pose copy for the rare overflow dry run.
+    scratch: Vec<f32>,
+}
+
+enum State {
+    Signature(usize),
+    Header,
+    Body(Box<Body>),
+    Done,
+    Failed(SibError),
+}
+
+/// The chunk-level state machine shared by every entry point.
+struct Machine {
+    opts: DecoderOptions,
+    state: State,
+}
+
+type Sink<'s> = dyn FnMut(Event<'_>) + 's;
+
+impl Machine {
+    fn on_chunk(&mut self, c: &ChunkRef<'_>, at: u64, sink: &mut Sink<'_>) -> Result<(), SibError> {
+        let limits = self.opts.limits;
+        let recovery = self.opts.recovery == Recovery::ResumeAtAnchor;
+        let crc_at = at + 8 + c.payload.len() as u64;
+        match &mut self.state {
+            State::Header => {
+                if !c.crc_ok {
+                    return err(ErrorCode::BadCrc, crc_at, "chunk CRC does not match");
+                }
+                if c.chunk_type != HEAD {
+                    return err(ErrorCode::MissingHeader, at, format!("first chunk is {:?}, not HEAD", String::from_utf8_lossy(&c.chunk_type)));
+                }
+                let header = parse_head(c.payload, at + 8, &limits)?;
+                sink(Event::Header(&header));
+                sink(Event::Frame { index: 0, values: &header.initial_pose });
+                let pose = header.initial_pose.clone();
+                self.state = State::Body(Box::new(Body {
+                    pose,
+                    next_frame: 1,
+                    seen_segment: false,
+                    seen_skel: false,
+                    lost_from: None,
+                    table8: Box::new([0.0; 256]),
+                    table16: Vec::new(),
+                    scratch: Vec::new(),
+                    header,
+                }));
+                Ok(())
+            }
+            State::Body(body) => {
+                if !c.crc_ok {
+                    if recovery {
+                        body.lose();
+                        return Ok(());
+                    }
+                    return err(ErrorCode::BadCrc, crc_at, "chunk CRC does not match");
+                }
+                match c.chunk_type {
+                    HEAD => err(ErrorCode::DuplicateHeader, at, "a second HEAD chunk"),
+                    SKEL => {
+                        if body.seen_segment || body.seen_skel {
+                            return err(ErrorCode::ChunkOrder, at, "skel must come once, before the first SEGM");
+                        }
+                        body.seen_skel = true;
+                        let (skel, levels) = parse_skel(c.payload, at + 8, body.header.source_dofs as usize, &limits)?;
+                        sink(Event::Skeleton(&skel, &levels));
+                        Ok(())
+                    }
+                    SEGM => {
+                        body.seen_segment = true;
+                        match body.segment(c.payload, at, sink) {
+                            Err(e) if recovery => {
+                                let _ = e;
+                                body.lose();
+                                Ok(())
+                            }
+                            r => r,
+                        }
+                    }
+                    DONE => {
+                        if !c.payload.is_empty() {
+                            return err(ErrorCode::BadField, at + 8, "DONE payload must be empty");
+                        }
+                        let n = body.header.frame_count;
+                        if let Some(from) = body.lost_from.take() {
+                            sink(Event::Lost { first_frame: from, count: n - from });
+                        } else if body.next_frame < n {
+                            return err(ErrorCode::FrameCount, at, format!("DONE after {} of {n} frames", body.next_frame));
+                        }
+                        self.state = State::Done;
+                        sink(Event::End);
+                        Ok(())
+                    }
+                    t if t[0].is_ascii_uppercase() => {
+                        err(ErrorCode::UnknownCriticalChunk, at, format!("unknown critical chunk {:?}", String::from_utf8_lossy(&t)))
+                    }
+                    t => {
+                        sink(Event::Skipped { chunk_type: t, offset: at, length: c.payload.len() as u32 });
+                        Ok(())
+                    }
+                }
+            }
+            State::Signature(_) | State::Done | State::Failed(_) => unreachable!("on_chunk runs only in Header/Body"),
+        }
+    }
+}
+
+impl Body {
+    fn lose(&mut self) {
+        if self.lost_from.is_none() {
+            self.lost_from = Some(self.next_frame);
+        }
+    }
+
+    /// Validate one `SEGM` payload (chunk at absolute offset `at`) in the spec's order,
+    /// then decode it, emitting its frames.
+    fn segment(&mut self, p: &[u8], at: u64, sink: &mut Sink<'_>) -> Result<(), SibError> {
+        let plan = self.plan_segment(p, at + 8)?;
+        let Some(plan) = plan else { return Ok(()) };
+        if let Some(from) = self.lost_from.take() {
+            sink(Event::Lost { first_frame: from, count: plan.first_frame - from });
+            self.next_frame = plan.first_frame;
+        }
+        self.decode_segment(&plan, at, sink)
+    }
+
+    /// Returns `None` for a segment skipped while lost (recovery mode, no anchor).
+    fn plan_segment<'p>(&mut self, p: &'p [u8], base: u64) -> Result<Option<SegmentPlan<'p>>, SibError> {
+        let h = &self.header;
+        let (n, nd) = (h.frame_count, h.segment_frames as u32);
+        if p.len() < SEGM_FIXED {
+            return err(ErrorCode::BadLength, base, format!("SEGM payload is {} bytes, at least {SEGM_FIXED} needed", p.len()));
+        }
+        let first_frame = u32::from_le_bytes([p[0], p[1], p[2], p[3]]);
+        let rows = u16::from_le_bytes([p[4], p[5]]) as usize;
+        let (mode, flags) = (p[6], p[7]);
+        let table_len = u32::from_le_bytes([p[8], p[9], p[10], p[11]]) as usize;
+        if let Some(from) = self.lost_from {
+            // Lost: only an anchored segment at a segment boundary past the loss can resume.
+            let boundary = first_frame >= 1 && (first_frame - 1) % nd == 0;
+            if flags & 1 == 0 || !boundary || first_frame < from || first_frame >= n {
+                return Ok(None);
+            }
+        } else if first_frame != self.next_frame || first_frame >= n {
+            return err(
+                ErrorCode::SegmentOrder,
+                base,
+                format!("segment first_frame is {first_frame}, expected {} (of {n} frames)", self.next_frame),
+            );
+        }
+        let want_rows = nd.min(n - first_frame) as usize;
+        if rows != want_rows {
+            return err(ErrorCode::BadRowCount, base + 4, format!("row_count is {rows}, expected {want_rows}"));
+        }
+        let mode = CodingMode::from_code(mode).ok_or_else(|| {
+            SibError::new(ErrorCode::UnknownCodingMode, base + 6, format!("coding mode {mode} is not defined in SIB 1.0 (0 dense, 1 sparse)"))
+        })?;
+        if flags & !1 != 0 {
+            return err(ErrorCode::BadField, base + 7, format!("segment flags {flags:#04x} set reserved bits"));
+        }
+        let bits = h.index_bits;
+        if table_len > 1usize << bits {
+            return err(ErrorCode::BadTableLen, base + 8, format!("table_len {table_len} exceeds 2^{bits}"));
+        }
+        let anchored = flags & 1 == 1;
+        let (m, f, w) = (h.coded_dofs(), h.fdf as usize, h.index_width());
+        match mode {
+            CodingMode::Dense => {
+                let want = dense_payload_len(m, f, w, rows, table_len, anchored);
+                if p.len() != want {
+                    return err(ErrorCode::BadLength, base, format!("dense SEGM payload is {} bytes, its fields say {want}", p.len()));
+                }
+            }
+            CodingMode::Sparse => {
+                let least = sparse_payload_len(m, w, rows, table_len, anchored, 0, 0);
+                if p.len() < least {
+                    return err(ErrorCode::BadLength, base, format!("sparse SEGM payload is {} bytes, at least {least} needed", p.len()));
+                }
+            }
+        }
+        let mut pos = SEGM_FIXED;
+        let mut max_abs = 0f64;
+        let anchor = if anchored {
+            let a = &p[pos..pos + 4 * m];
+            check_finite(a, base + pos as u64, "anchor")?;
+            pos += 4 * m;
+            Some(a)
+        } else {
+            None
+        };
+        let table = &p[pos..pos + 4 * table_len];
+        max_abs = max_abs.max(check_finite(table, base + pos as u64, "table entry")?);
+        self.load_table(table, w);
+        pos += 4 * table_len;
+        let data = &p[pos..];
+        let data_at = base + pos as u64;
+        match mode {
+            CodingMode::Dense => {
+                let row_len = 4 * f + w * (m - f);
+                for (r, row) in data.chunks_exact(row_len.max(1)).take(rows).enumerate() {
+                    let row_at = data_at + (r * row_len) as u64;
+                    max_abs = max_abs.max(check_finite(&row[..4 * f], row_at, "float column")?);
+                    check_indices(&row[4 * f..], w, table_len, row_at + 4 * f as u64)?;
+                }
+            }
+            CodingMode::Sparse => {
+                let mask_len = m.div_ceil(8);
+                let mut q = 0usize;
+                for _ in 0..rows {
+                    if data.len() - q < mask_len {
+                        return err(ErrorCode::BadLength, base, "a sparse row runs past the end of the payload");
+                    }
+                    let mask = &data[q..q + mask_len];
+                    if !padding_is_zero(mask, m) {
+                        return err(ErrorCode::BadField, data_at + q as u64, "row mask padding bits are not zero");
+                    }
+                    let (pf, pi) = count_present(mask, m, f);
+                    let need = 4 * pf + w * pi;
+                    q += mask_len;
+                    if data.len() - q < need {
+                        return err(ErrorCode::BadLength, base, "a sparse row runs past the end of the payload");
+                    }
+                    max_abs = max_abs.max(check_finite(&data[q..q + 4 * pf], data_at + q as u64, "float column")?);
+                    check_indices(&data[q + 4 * pf..q + need], w, table_len, data_at + (q + 4 * pf) as u64)?;
+                    q += need;
+                }
+                if q != data.len() {
+                    return err(ErrorCode::BadLength, data_at + q as u64, format!("{} bytes left after the last sparse row", data.len() - q));
+                }
+            }
+        }
+        Ok(Some(SegmentPlan { first_frame, rows, mode, anchor, data, max_abs_value: max_abs }))
+    }
+
+    fn load_table(&mut self, table: &[u8], width: usize) {
+        let values = table.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+        if width == 1 {
+            // Entries past table_len stay whatever they were: validation guarantees no
+            // index reaches them.
+            for (slot, v) in self.table8.iter_mut().zip(values) {
+                *slot = v;
+            }
+        } else {
+            self.table16.clear();
+            self.table16.extend(values);
+        }
+    }
+
+    fn decode_segment(&mut self, plan: &SegmentPlan<'_>, at: u64, sink: &mut Sink<'_>) -> Result<(), SibError> {
+        let cols = &self.header.column_order;
+        if let Some(anchor) = plan.anchor {
+            for (c, v) in cols.iter().zip(anchor.chunks_exact(4)) {
+                self.pose[*c as usize] = f32::from_le_bytes([v[0], v[1], v[2], v[3]]);
+            }
+        }
+        // Overflow (spec R-DEC-2): no frame of a segment that overflows may be output.
+        // |pose| + rows * max|value| below f32::MAX proves it cannot; otherwise decode
+        // once without output to find out.
+        let max_pose = cols.iter().map(|&c| self.pose[c as usize].abs() as f64).fold(0.0, f64::max);
+        if max_pose + plan.rows as f64 * plan.max_abs_value >= 1.0e38 {
+            let mut scratch = std::mem::take(&mut self.scratch);
+            scratch.clear();
+            scratch.extend_from_slice(&self.pose);
+            let ok = self.run_rows(plan, &mut scratch, None);
+            self.scratch = scratch;
+            if !ok {
+                return err(ErrorCode::Overflow, at, "a reconstructed value is not finite");
+            }
+        }
+        let mut pose = std::mem::take(&mut self.pose);
+        let mut first = plan.first_frame;
+        let mut emit = |values: &[f32]| {
+            sink(Event::Frame { index: first, values });
+            first += 1;
+        };
+        self.run_rows(plan, &mut pose, Some(&mut emit));
+        self.pose = pose;
+        self.next_frame = plan.first_frame + plan.rows as u32;
+        Ok(())
+    }
+
+    /// The hot loop: per value one look-up (or float read) and one addition.
+    /// Returns whether every coded value is finite at the end.
+    fn run_rows(&self, plan: &SegmentPlan<'_>, pose: &mut [f32], mut emit: Option<&mut dyn FnMut(&[f32])>) -> bool {
+        let h = &self.header;
+        let (m, f, w) = (h.coded_dofs(), h.fdf as usize, h.index_width());
+        let cols = &h.column_order[..];
+        let (float_cols, index_cols) = cols.split_at(f);
+        match plan.mode {
+            CodingMode::Dense => {
+                let row_len = 4 * f + w * (m - f);
+                if row_len == 0 {
+                    // No coded columns: every frame is the initial pose.
+                    for _ in 0..plan.rows {
+                        if let Some(e) = emit.as_mut() {
+                            e(pose);
+                        }
+                    }
+                } else {
+                    for row in plan.data.chunks_exact(row_len) {
+                        let (floats, indices) = row.split_at(4 * f);
+                        for (&c, v) in float_cols.iter().zip(floats.chunks_exact(4)) {
+                            add(pose, c, f32::from_le_bytes([v[0], v[1], v[2], v[3]]));
+                        }
+                        if w == 1 {
+                            let table = &*self.table8;
+                            for (&c, &i) in index_cols.iter().zip(indices) {
+                                add(pose, c, table[i as usize]);
+                            }
+                        } else {
+                            for (&c, i) in index_cols.iter().zip(indices.chunks_exact(2)) {
+                                add(pose, c, self.table16[u16::from_le_bytes([i[0], i[1]]) as usize]);
+                            }
+                        }
+                        if let Some(e) = emit.as_mut() {
+                            e(pose);
+                        }
+                    }
+                }
+            }
+            CodingMode::Sparse => {
+                let mask_len = m.div_ceil(8);
+                let mut q = 0usize;
+                let d = plan.data;
+                for _ in 0..plan.rows {
+                    let mask = &d[q..q + mask_len];
+                    q += mask_len;
+                    for (j, &c) in cols.iter().enumerate() {
+                        if !bit(mask, j) {
+                            continue;
+                        }
+                        let v = if j < f {
+                            let v = f32::from_le_bytes([d[q], d[q + 1], d[q + 2], d[q + 3]]);
+                            q += 4;
+                            v
+                        } else if w == 1 {
+                            q += 1;
+                            self.table8[d[q - 1] as usize]
+                        } else {
+                            q += 2;
+                            self.table16[u16::from_le_bytes([d[q - 2], d[q - 1]]) as usize]
+                        };
+                        add(pose, c, v);
+                    }
+                    if let Some(e) = emit.as_mut() {
+                        e(pose);
+                    }
+                }
+            }
+        }
+        cols.iter().all(|&c| pose[c as usize].is_finite())
+    }
+}
+
+/// `pose[c] += v`. `c` comes from a validated `column_order` (every entry `< M`,
+/// spec R-HEAD-11) and `pose` has `M` entries, so the index is always in bounds.
+#[inline(always)]
+fn add(pose: &mut [f32], c: u16, v: f32) {
+    debug_assert!((c as usize) < pose.len());
+    // SAFETY: see above; `Body::header.column_order` is only built by `parse_head`,
+    // which rejects any entry >= source_dofs, and `pose.len() == source_dofs`.
+    unsafe { *pose.get_unchecked_mut(c as usize) += v }
+}
+
+/// Check a run of `f32` values is finite; returns the largest magnitude.
+fn check_finite(bytes: &[u8], at: u64, what: &str) -> Result<f64, SibError> {
+    let mut max = 0f64;
+    for (i, c) in bytes.chunks_exact(4).enumerate() {
+        let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        if !v.is_finite() {
+            return err(ErrorCode::NonFinite, at + 4 * i as u64, format!("{what} is not finite"));
+        }
+        max = max.max(v.abs() as f64);
+    }
+    Ok(max)
+}
+
+fn check_indices(bytes: &[u8], width: usize, table_len: usize, at: u64) -> Result<(), SibError> {
+    let bad = |i: usize, v: usize| {
+        err(ErrorCode::IndexOutOfRange, at + (i * width) as u64, format!("index {v} is not below table_len {table_len}"))
+    };
+    if width == 1 {
+        // Fast path: one pass for the maximum, a second only to locate a failure.
+        if bytes.iter().copied().max().is_some_and(|mx| mx as usize >= table_len) {
+            let i = bytes.iter().position(|&b| b as usize >= table_len).expect("max found one");
+            return bad(i, bytes[i] as usize);
+        }
+    } else {
+        for (i, c) in bytes.chunks_exact(2).enumerate() {
+            let v = u16::from_le_bytes([c[0], c[1]]) as usize;
+            if v >= table_len {
+                return bad(i, v);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn count_present(mask: &[u8], m: usize, f: usize) -> (usize, usize) {
+    let total: usize = mask.iter().map(|b| b.count_ones() as usize).sum();
+    let floats = if f == m {
+        total
+    } else {
+        let full = f / 8;
+        let mut c: usize = mask[..full].iter().map(|b| b.count_ones() as usize).sum();
+        if f % 8 != 0 {
+            c += (mask[full] & ((1u8 << (f % 8)) - 1)).count_ones() as usize;
+        }
+        c
+    };
+    (floats, total - floats)
+}
+
+/// A push-based streaming decoder. Feed it bytes in pieces of any size; it calls the
+/// sink with each event as soon as it is known. Once failed it stays failed.
+pub struct StreamDecoder {
+    machine: Machine,
+    /// Bytes of an incomplete chunk carried over between `feed` calls.
+    pending: Vec<u8>,
+    /// Absolute file offset of `pending[0]` (or of the next byte when empty).
+    pending_at: u64,
+}
+
+impl StreamDecoder {
+    pub fn new(opts: DecoderOptions) -> Self {
+        StreamDecoder { machine: Machine { opts, state: State::Signature(0) }, pending: Vec::new(), pending_at: 0 }
+    }
+
+    /// The header, once `HEAD` has been read.
+    pub fn header(&self) -> Option<&FileHeader> {
+        match &self.machine.state {
+            State::Body(b) => Some(&b.header),
+            _ => None,
+        }
+    }
+
+    /// Whether `DONE` has been read.
+    pub fn is_done(&self) -> bool {
+        matches!(self.machine.state, State::Done)
+    }
+
+    /// Offer the next bytes of the file.
+    pub fn feed(&mut self, mut data: &[u8], sink: &mut dyn FnMut(Event<'_>)) -> Result<(), SibError> {
+        if let State::Failed(e) = &self.machine.state {
+            return Err(e.clone());
+        }
+        let result = self.feed_inner(&mut data, sink);
+        if let Err(e) = &result {
+            self.machine.state = State::Failed(e.clone());
+        }
+        result
+    }
+
+    /// Signal the end of input: fails with `TRUNCATED` unless `DONE` was read.
+    pub fn finish(&mut self) -> Result<(), SibError> {
+        match &self.machine.state {
+            State::Failed(e) => Err(e.clone()),
+            State::Done => Ok(()),
+            _ => {
+                let end = self.pending_at + self.pending.len() as u64;
+                let e = SibError::new(ErrorCode::Truncated, end, "input ends before the DONE chunk");
+                self.machine.state = State::Failed(e.clone());
+                Err(e)
+            }
+        }
+    }
+
+    fn feed_inner(&mut self, data: &mut &[u8], sink: &mut dyn FnMut(Event<'_>)) -> Result<(), SibError> {
+        // Signature, byte by byte so a wrong file fails at once.
+        while let State::Signature(matched) = self.machine.state {
+            let Some((&b, rest)) = data.split_first() else { return Ok(()) };
+            if b != SIGNATURE[matched] {
+                return err(ErrorCode::BadSignature, 0, "not a SIB file (signature mismatch)");
+            }
+            *data = rest;
+            self.pending_at += 1;
+            self.machine.state = if matched + 1 == SIGNATURE.len() { State::Header } else { State::Signature(matched + 1) };
+        }
+        loop {
+            if data.is_empty() {
+                return Ok(());
+            }
+            if matches!(self.machine.state, State::Done) {
+                return err(ErrorCode::TrailingData, self.pending_at, "bytes after the DONE chunk");
+            }
+            if self.pending.is_empty() {
+                // Zero-copy path: parse whole chunks straight from the caller's bytes.
+                let used = self.run_chunks(data, sink)?;
+                self.pending.extend_from_slice(&data[used..]);
+                return Ok(());
+            }
+            // Complete the pending chunk, taking only the bytes it still needs, so
+            // feeding one byte at a time costs O(1) per byte.
+            let mut pending = std::mem::take(&mut self.pending);
+            let take_now = Self::bytes_needed(&pending).min(data.len());
+            pending.extend_from_slice(&data[..take_now]);
+            *data = &data[take_now..];
+            let used = self.run_chunks(&pending, sink)?;
+            pending.drain(..used);
+            self.pending = pending;
+        }
+    }
+
+    /// How many more bytes the incomplete chunk in `pending` needs (at least 1).
+    fn bytes_needed(pending: &[u8]) -> usize {
+        if pending.len() < 8 {
+            return 8 - pending.len();
+        }
+        let len = u32::from_le_bytes([pending[0], pending[1], pending[2], pending[3]]) as usize;
+        (12 + len).saturating_sub(pending.len()).max(1)
+    }
+
+    /// Process every complete chunk at the front of `input`; returns bytes consumed.
+    fn run_chunks(&mut self, input: &[u8], sink: &mut dyn FnMut(Event<'_>)) -> Result<usize, SibError> {
+        let mut used = 0;
+        while used < input.len() {
+            if matches!(self.machine.state, State::Done) {
+                return err(ErrorCode::TrailingData, self.pending_at, "bytes after the DONE chunk");
+            }
+            let limits = self.machine.opts.limits;
+            let Some(chunk) = split_chunk(&input[used..], self.pending_at, &limits)? else { break };
+            self.machine.on_chunk(&chunk, self.pending_at, sink)?;
+            used += chunk.total;
+            self.pending_at += chunk.total as u64;
+        }
+        Ok(used)
+    }
+}
+
+/// A whole file decoded into memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decoded {
+    pub header: FileHeader,
+    pub skeleton: Option<(Skeleton, Vec<u8>)>,
+    /// `n * M` values, frame by frame, source DOF order.
+    pub frames: Vec<f32>,
+}
+
+/// Decode a whole file held in memory.
+pub fn decode(bytes: &[u8], opts: DecoderOptions) -> Result<Decoded, SibError> {
+    let mut header = None;
+    let mut skeleton = None;
+    let mut frames = Vec::new();
+    let mut dec = StreamDecoder::new(opts);
+    dec.feed(bytes, &mut |ev| match ev {
+        Event::Header(h) => header = Some(h.clone()),
+        Event::Skeleton(s, l) => skeleton = Some((s.clone(), l.to_vec())),
+        Event::Frame { values, .. } => frames.extend_from_slice(values),
+        Event::Lost { first_frame: _, count } => {
+            // Recovery: lost frames repeat the last good pose, so the output keeps n rows.
+            let m = header.as_ref().map_or(0, |h: &FileHeader| h.source_dofs as usize);
+            let last = frames.len().saturating_sub(m);
+            for _ in 0..count {
+                frames.extend_from_within(last..last + m);
+            }
+        }
+        Event::Skipped { .. } | Event::End => {}
+    })?;
+    dec.finish()?;
+    Ok(Decoded { header: header.expect("DONE implies HEAD"), skeleton, frames })
+}
+
+/// Why [`decode_into`] failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeIntoError {
+    #[error(transparent)]
+    File(#[from] SibError),
+    #[error("output buffer holds {got} values, the file decodes to {needed}")]
+    OutputSize { needed: usize, got: usize },
+}
+
+/// Read and validate only the header, e.g. to size the buffer for [`decode_into`].
+pub fn read_header(bytes: &[u8], limits: &Limits) -> Result<FileHeader, SibError> {
+    if bytes.len() < 8 || bytes[..8] != SIGNATURE {
+        let short = bytes.len() < 8 && SIGNATURE.starts_with(bytes);
+        return if short { err(ErrorCode::Truncated, bytes.len() as u64, "input ends inside the signature") } else { err(ErrorCode::BadSignature, 0, "not a SIB file (signature mismatch)") };
+    }
+    match split_chunk(&bytes[8..], 8, limits)? {
+        None => err(ErrorCode::Truncated, bytes.len() as u64, "input ends inside the HEAD chunk"),
+        Some(c) if !c.crc_ok => err(ErrorCode::BadCrc, 8 + 8 + c.payload.len() as u64, "chunk CRC does not match"),
+        Some(c) if c.chunk_type != HEAD => err(ErrorCode::MissingHeader, 8, "first chunk is not HEAD"),
+        Some(c) => parse_head(c.payload, 16, limits),
+    }
+}
+
+/// Decode a whole file into a caller-provided buffer of exactly `n * M` values,
+/// without allocating per frame.
+pub fn decode_into(bytes: &[u8], out: &mut [f32], opts: DecoderOptions) -> Result<FileHeader, DecodeIntoError> {
+    let header = read_header(bytes, &opts.limits)?;
+    let m = header.source_dofs as usize;
+    let needed = header.frame_count as usize * m;
+    if out.len() != needed {
+        return Err(DecodeIntoError::OutputSize { needed, got: out.len() });
+    }
+    let mut dec = StreamDecoder::new(opts);
+    let mut last_row = 0usize;
+    dec.feed(bytes, &mut |ev| match ev {
+        Event::Frame { index, values } => {
+            let i = index as usize;
+            out[i * m..(i + 1) * m].copy_from_slice(values);
+            last_row = i;
+        }
+        Event::Lost { first_frame, count } => {
+            for i in first_frame as usize..(first_frame + count) as usize {
+                out.copy_within(last_row * m..(last_row + 1) * m, i * m);
+            }
+        }
+        _ => {}
+    })?;
+    dec.finish()?;
+    Ok(header)
+}
+
+/// One chunk of a file, as listed by [`list_chunks`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ChunkInfo {
+    pub chunk_type: String,
+    pub offset: u64,
+    pub length: u32,
+    pub crc_ok: bool,
+}
+
+/// Walk the chunk framing only (no payload checks), for inspection tools. Stops at the
+/// first framing problem, returning what was listed and the error.
+pub fn list_chunks(bytes: &[u8], limits: &Limits) -> (Vec<ChunkInfo>, Option<SibError>) {
+    let mut out = Vec::new();
+    if bytes.len() < 8 || bytes[..8] != SIGNATURE {
+        return (out, Some(SibError::new(ErrorCode::BadSignature, 0, "not a SIB file")));
+    }
+    let mut at = 8usize;
+    while at < bytes.len() {
+        match split_chunk(&bytes[at..], at as u64, limits) {
+            Ok(Some(c)) => {
+                out.push(ChunkInfo {
+                    chunk_type: String::from_utf8_lossy(&c.chunk_type).into_owned(),
+                    offset: at as u64,
+                    length: c.payload.len() as u32,
+                    crc_ok: c.crc_ok,
+                });
+                at += c.total;
+            }
+            Ok(None) => return (out, Some(SibError::new(ErrorCode::Truncated, bytes.len() as u64, "input ends inside a chunk"))),
+            Err(e) => return (out, Some(e)),
+        }
+    }
+    (out, None)
+}
