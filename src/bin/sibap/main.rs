@@ -1,5 +1,10 @@
-//! `sibap`: the SIB command line tool. One module per group of subcommands.
+//! `sibap`: the SIB command line tool. One module per group of subcommands; each
+//! returns `Ok(ExitCode)` or an error printed as one line.
 
+mod cmd_compare;
+mod cmd_conformance;
+mod cmd_container;
+mod cmd_encode;
 mod cmd_motion;
 
 use clap::{Parser, Subcommand};
@@ -14,17 +19,38 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Encode a built-in motion, decode it and print the report (no input needed).
+    Demo(cmd_encode::DemoArgs),
+    /// Encode a motion file (or every motion in a directory) into SIB.
+    Encode(cmd_encode::EncodeArgs),
+    /// Decode a SIB file to CSV (header row of DOF names) or raw little-endian f32.
+    Decode(cmd_container::DecodeArgs),
+    /// Show a SIB file's header, skeleton and segments.
+    Inspect(cmd_container::InspectArgs),
+    /// Check a SIB file against every rule of the spec.
+    Validate(cmd_container::ValidateArgs),
     /// Summarise a motion file (joints, DOFs, frames, fps, duration, units).
     Info(cmd_motion::InfoArgs),
     /// Convert a motion between ASF/AMC, BVH and BAP text (chosen by extension).
     Convert(cmd_motion::ConvertArgs),
+    /// Run the conformance suite against a decoder.
+    Conformance(cmd_conformance::ConformanceArgs),
+    /// Compare SIB with the MPEG-4-style baseline and zstd on motion files.
+    Compare(cmd_compare::CompareArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo(a) => cmd_encode::demo(a),
+        Command::Encode(a) => cmd_encode::encode(a),
+        Command::Decode(a) => cmd_container::decode(a),
+        Command::Inspect(a) => cmd_container::inspect(a),
+        Command::Validate(a) => cmd_container::validate(a),
         Command::Info(a) => cmd_motion::info(a),
         Command::Convert(a) => cmd_motion::convert(a),
+        Command::Conformance(a) => cmd_conformance::run(a),
+        Command::Compare(a) => cmd_compare::compare(a),
     };
     match result {
         Ok(code) => code,
