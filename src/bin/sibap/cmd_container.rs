@@ -4,5 +4,3 @@ use std::process::ExitCode;
 pub fn decode(_a: DecodeArgs) -> anyhow::Result<ExitCode> { anyhow::bail!("not yet implemented") }
 #[derive(clap::Args)] pub struct InspectArgs {}
 pub fn inspect(_a: InspectArgs) -> anyhow::Result<ExitCode> { anyhow::bail!("not yet implemented") }
-#[derive(clap::Args)] pub struct ValidateArgs {}
-pub fn validate(_a: ValidateArgs) -> anyhow::Result<ExitCode> { anyhow::bail!("not yet implemented") }

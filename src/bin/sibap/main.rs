@@ -6,6 +6,7 @@ mod cmd_conformance;
 mod cmd_container;
 mod cmd_encode;
 mod cmd_motion;
+mod cmd_validate;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -28,7 +29,7 @@ enum Command {
     /// Show a SIB file's header, skeleton and segments.
     Inspect(cmd_container::InspectArgs),
     /// Check a SIB file against every rule of the spec.
-    Validate(cmd_container::ValidateArgs),
+    Validate(cmd_validate::ValidateArgs),
     /// Summarise a motion file (joints, DOFs, frames, fps, duration, units).
     Info(cmd_motion::InfoArgs),
     /// Convert a motion between ASF/AMC, BVH and BAP text (chosen by extension).
@@ -46,7 +47,7 @@ fn main() -> ExitCode {
         Command::Encode(a) => cmd_encode::encode(a),
         Command::Decode(a) => cmd_container::decode(a),
         Command::Inspect(a) => cmd_container::inspect(a),
-        Command::Validate(a) => cmd_container::validate(a),
+        Command::Validate(a) => cmd_validate::validate(a),
         Command::Info(a) => cmd_motion::info(a),
         Command::Convert(a) => cmd_motion::convert(a),
         Command::Conformance(a) => cmd_conformance::run(a),
