@@ -13,6 +13,8 @@ pub mod format;
 pub mod limits;
 pub mod model;
 pub mod skel;
+pub mod synth;
+pub mod inspect;
 
 pub use decoder::{decode, decode_into, read_header, DecodeIntoError, Decoded, DecoderOptions, Event, Recovery, StreamDecoder};
 pub use error::{ErrorCode, SibError};
