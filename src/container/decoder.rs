@@ -591,16 +591,18 @@ fn add(pose: &mut [f32], c: u16, v: f32) {
 }
 
 /// Check a run of `f32` values is finite; returns the largest magnitude.
+///
+/// Works on the bit patterns: with the sign cleared, IEEE 754 ordering of finite
+/// values equals integer ordering and every non-finite value is `>= 0x7F80_0000`, so
+/// one integer max over the run (which vectorises) answers both questions.
 fn check_finite(bytes: &[u8], at: u64, what: &str) -> Result<f64, SibError> {
-    let mut max = 0f64;
-    for (i, c) in bytes.chunks_exact(4).enumerate() {
-        let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-        if !v.is_finite() {
-            return err(ErrorCode::NonFinite, at + 4 * i as u64, format!("{what} is not finite"));
-        }
-        max = max.max(v.abs() as f64);
+    const EXP_ALL_ONES: u32 = 0x7F80_0000;
+    let max_bits = bytes.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]) & 0x7FFF_FFFF).max().unwrap_or(0);
+    if max_bits >= EXP_ALL_ONES {
+        let i = bytes.chunks_exact(4).position(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]) & 0x7FFF_FFFF >= EXP_ALL_ONES).expect("max found one");
+        return err(ErrorCode::NonFinite, at + 4 * i as u64, format!("{what} is not finite"));
     }
-    Ok(max)
+    Ok(f32::from_bits(max_bits) as f64)
 }
 
 fn check_indices(bytes: &[u8], width: usize, table_len: usize, at: u64) -> Result<(), SibError> {
