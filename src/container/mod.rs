@@ -6,6 +6,25 @@
 //!   canonical writer (one model, one byte sequence).
 //! - [`format`]: constants, the validated [`FileHeader`], size formulas.
 //! - [`error`] and [`limits`]: stable error codes and resource limits.
+//!
+//! ```
+//! use sibap::container::{decode, DecoderOptions, FileHeader, Profile, Segment, SegmentBody, SibFile};
+//! use sibap::motion::FrameRate;
+//!
+//! // Two DOFs, three frames, one dense segment: DOF 0 as a float column, DOF 1 indexed.
+//! let header = FileHeader {
+//!     version_minor: 0, profile: Profile::Generic, index_bits: 8,
+//!     frame_rate: FrameRate::new(30, 1), frame_count: 3, source_dofs: 2,
+//!     fdf: 1, segment_frames: 2, column_order: vec![0, 1], initial_pose: vec![0.0, 10.0],
+//! };
+//! let body = SegmentBody::Dense { floats: vec![0.5, 0.25], indices: vec![1, 0] };
+//! let segment = Segment { first_frame: 1, rows: 2, anchor: None, table: vec![-1.0, 2.0], body };
+//! let file = SibFile { header, skeleton: None, segments: vec![segment], ancillary: vec![] };
+//! let bytes = file.write()?; // validated, canonical
+//! let frames = decode(&bytes, DecoderOptions::default())?.frames;
+//! assert_eq!(frames, [0.0, 10.0, 0.5, 12.0, 0.75, 11.0]);
+//! # Ok::<(), sibap::container::SibError>(())
+//! ```
 
 pub mod decoder;
 pub mod error;
