@@ -1,0 +1,428 @@
+//! A validator for SIB files from any encoder (`sibap validate`).
+//!
+//! In the manner of the Khronos glTF validator: a report of *issues*, each with a
+//! stable code, a severity, the absolute byte offset it concerns and a message.
+//!
+//! - **Errors** are violations of the spec's MUSTs. Both independent readers run (the
+//!   nom streaming decoder and the binrw model, see [`crate::container`]); the first
+//!   error is reported with the spec's error-code name (`BAD_CRC`, ...), its offset and
+//!   message. A disagreement between the readers (a bug in this crate, never in the
+//!   file) is reported as `E_READERS_DISAGREE`.
+//! - **Warnings** flag files that are valid but break a SHOULD of the spec or waste
+//!   space in a way an encoder should avoid.
+//! - **Infos** are observations (no skeleton, unknown ancillary chunks, ...).
+//!
+//! Issue codes are stable; see [`ISSUE_CODES`].
+
+use serde::Serialize;
+
+use crate::container::decoder::list_chunks;
+use crate::container::format::{dense_payload_len, sparse_payload_len, MAX_INDEX_BITS};
+use crate::container::{decode, DecoderOptions, Limits, SegmentBody, SibFile};
+
+/// How serious an issue is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Severity {
+    Error,
+    Warning,
+    Info,
+}
+
+impl Severity {
+    pub fn name(self) -> &'static str {
+        match self {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+            Severity::Info => "info",
+        }
+    }
+}
+
+/// One finding.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Issue {
+    /// Stable code: a spec error-code name for errors, `W_...` / `I_...` otherwise.
+    pub code: String,
+    pub severity: Severity,
+    /// Absolute byte offset in the file of what the issue concerns.
+    pub offset: u64,
+    pub message: String,
+}
+
+/// What the file holds, when it could be read.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    pub version: String,
+    pub profile: u8,
+    pub frames: u32,
+    pub source_dofs: u16,
+    pub coded_dofs: usize,
+    pub fdf: u16,
+    pub index_bits: u8,
+    pub segment_frames: u16,
+    pub segments: usize,
+    pub dense_segments: usize,
+    pub sparse_segments: usize,
+    pub anchored_segments: usize,
+    pub skeleton: bool,
+    pub ancillary_chunks: usize,
+}
+
+/// A validation report (serialise it with any serde format).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Report {
+    /// `sibap <version>`.
+    pub validator: String,
+    pub spec: String,
+    pub file_size: u64,
+    /// No error-severity issue.
+    pub valid: bool,
+    pub errors: usize,
+    pub warnings: usize,
+    pub infos: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub summary: Option<Summary>,
+    pub issues: Vec<Issue>,
+}
+
+/// Every non-error issue code with its severity and meaning. Error issues use the
+/// names of spec section 9 plus `E_READERS_DISAGREE`.
+pub const ISSUE_CODES: &[(&str, Severity, &str)] = &[
+    ("E_READERS_DISAGREE", Severity::Error, "the two reference readers disagree about this file (a bug in sibap; please report it)"),
+    ("W_UNUSED_TABLE_ENTRIES", Severity::Warning, "a segment table has entries no index uses (spec 12: SHOULD NOT)"),
+    ("W_ANCHOR_MISMATCH", Severity::Warning, "an anchor differs from the pose a decoder starting at frame 0 holds there (spec 7.1: SHOULD)"),
+    ("W_INDEX_WIDER_THAN_NEEDED", Severity::Warning, "index_bits > 8 although every table fits 8-bit indices: every index costs a byte more than needed"),
+    ("I_SEGMENT_MODE_NOT_SMALLEST", Severity::Info, "the other coding mode (dense or sparse) would store the segment in fewer bytes with the same frames"),
+    ("I_DUPLICATE_TABLE_ENTRIES", Severity::Info, "a segment table holds the same value (bit pattern) more than once"),
+    ("I_NO_SKELETON", Severity::Info, "no skel chunk: players and tools cannot pose the skeleton (spec 12: SHOULD write skel when known)"),
+    ("I_UNKNOWN_ANCILLARY_CHUNK", Severity::Info, "an ancillary chunk this validator does not know was skipped"),
+    ("I_MINOR_VERSION", Severity::Info, "version_minor is newer than 1.0; the file is read as 1.0"),
+    ("I_SUBNORMAL_VALUES", Severity::Info, "the file stores subnormal values: a decoder that flushes subnormals to zero is not bit-exact"),
+    ("I_DOFS_WITHOUT_CHANNEL", Severity::Info, "the skeleton names no channel for some source DOFs"),
+];
+
+fn issue(code: &str, severity: Severity, offset: u64, message: impl Into<String>) -> Issue {
+    Issue { code: code.into(), severity, offset, message: message.into() }
+}
+
+/// Validate a file with the default limits of spec section 8.
+pub fn validate(bytes: &[u8]) -> Report {
+    validate_with(bytes, &Limits::default())
+}
+
+/// Validate a file against the given decoder limits.
+pub fn validate_with(bytes: &[u8], limits: &Limits) -> Report {
+    let mut issues = Vec::new();
+    let mut summary = None;
+    let decoded = decode(bytes, DecoderOptions { limits: *limits, ..Default::default() });
+    let model = SibFile::read(bytes, limits);
+    match (&decoded, &model) {
+        (Err(e), Err(m)) => {
+            issues.push(issue(e.code.name(), Severity::Error, e.offset, e.message.clone()));
+            if e.code != m.code || e.offset != m.offset {
+                issues.push(issue(
+                    "E_READERS_DISAGREE",
+                    Severity::Error,
+                    m.offset,
+                    format!("the decoder reports {} at byte {}, the model reader {} at byte {}", e.code, e.offset, m.code, m.offset),
+                ));
+            }
+        }
+        (Err(e), Ok(_)) | (Ok(_), Err(e)) => {
+            let (who, other) = if decoded.is_err() { ("decoder", "model reader") } else { ("model reader", "decoder") };
+            issues.push(issue(e.code.name(), Severity::Error, e.offset, e.message.clone()));
+            issues.push(issue("E_READERS_DISAGREE", Severity::Error, e.offset, format!("the {who} rejects the file ({e}) but the {other} accepts it")));
+        }
+        (Ok(d), Ok(file)) => {
+            if d.frames.len() != file.frames().len() || d.frames.iter().zip(file.frames()).any(|(a, b)| a.to_bits() != b.to_bits()) {
+                issues.push(issue("E_READERS_DISAGREE", Severity::Error, 0, "the decoder and the model reader decode different frames"));
+            }
+            summary = Some(summarise(file));
+            advise(bytes, file, &d.frames, limits, &mut issues);
+        }
+    }
+    issues.sort_by_key(|i| (i.severity, i.offset));
+    let count = |s: Severity| issues.iter().filter(|i| i.severity == s).count();
+    let errors = count(Severity::Error);
+    Report {
+        validator: format!("sibap {}", env!("CARGO_PKG_VERSION")),
+        spec: crate::conformance::SPEC_VERSION.into(),
+        file_size: bytes.len() as u64,
+        valid: errors == 0,
+        errors,
+        warnings: count(Severity::Warning),
+        infos: count(Severity::Info),
+        summary,
+        issues,
+    }
+}
+
+fn summarise(file: &SibFile) -> Summary {
+    let h = &file.header;
+    let sparse = file.segments.iter().filter(|s| matches!(s.body, SegmentBody::Sparse { .. })).count();
+    Summary {
+        version: format!("1.{}", h.version_minor),
+        profile: h.profile as u8,
+        frames: h.frame_count,
+        source_dofs: h.source_dofs,
+        coded_dofs: h.coded_dofs(),
+        fdf: h.fdf,
+        index_bits: h.index_bits,
+        segment_frames: h.segment_frames,
+        segments: file.segments.len(),
+        dense_segments: file.segments.len() - sparse,
+        sparse_segments: sparse,
+        anchored_segments: file.segments.iter().filter(|s| s.anchor.is_some()).count(),
+        skeleton: file.skeleton.is_some(),
+        ancillary_chunks: file.ancillary.len(),
+    }
+}
+
+/// Warnings and infos for a file both readers accepted.
+fn advise(bytes: &[u8], file: &SibFile, frames: &[f32], limits: &Limits, issues: &mut Vec<Issue>) {
+    let h = &file.header;
+    let (chunks, _) = list_chunks(bytes, limits);
+    let head_at = chunks.first().map_or(8, |c| c.offset) + 8;
+    let segm_at: Vec<u64> = chunks.iter().filter(|c| c.chunk_type == "SEGM").map(|c| c.offset).collect();
+    let (m, w) = (h.coded_dofs(), h.index_width());
+    let src = h.source_dofs as usize;
+    let mask_len = src.div_ceil(8);
+
+    if h.version_minor != 0 {
+        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.0; it is read as 1.0", h.version_minor)));
+    }
+    // Unknown ancillary chunks.
+    for c in chunks.iter().skip(1) {
+        let t = c.chunk_type.as_bytes();
+        if t[0].is_ascii_lowercase() && c.chunk_type != "skel" {
+            issues.push(issue(
+                "I_UNKNOWN_ANCILLARY_CHUNK",
+                Severity::Info,
+                c.offset,
+                format!("ancillary chunk `{}` ({} bytes) is not defined by SIB 1.0 and was skipped", c.chunk_type, c.length),
+            ));
+        }
+    }
+    match &file.skeleton {
+        None => {
+            let at = chunks.get(1).map_or(bytes.len() as u64, |c| c.offset);
+            issues.push(issue("I_NO_SKELETON", Severity::Info, at, "no skel chunk: the DOFs have no skeleton or names"));
+        }
+        Some((skel, _)) => {
+            let mut named = vec![false; src];
+            for ch in skel.joints.iter().flat_map(|j| &j.channels) {
+                named[ch.dof] = true;
+            }
+            let missing = named.iter().filter(|n| !**n).count();
+            if missing > 0 {
+                let at = chunks.iter().find(|c| c.chunk_type == "skel").map_or(0, |c| c.offset);
+                let first = named.iter().position(|n| !*n).unwrap_or(0);
+                issues.push(issue("I_DOFS_WITHOUT_CHANNEL", Severity::Info, at, format!("{missing} of {src} source DOFs have no channel in the skeleton (first: DOF {first})")));
+            }
+        }
+    }
+
+    // Subnormal values stored anywhere.
+    let pose_at = head_at + 24 + mask_len as u64 + 2 * m as u64;
+    let mut subnormal: Option<(u64, usize)> = None;
+    let mut note_sub = |at: u64, n: usize| {
+        if n > 0 {
+            let e = subnormal.get_or_insert((at, 0));
+            e.1 += n;
+        }
+    };
+    let is_sub = |v: &f32| v.is_subnormal();
+    if let Some(k) = h.initial_pose.iter().position(is_sub) {
+        note_sub(pose_at + 4 * k as u64, h.initial_pose.iter().filter(|v| is_sub(v)).count());
+    }
+    for (s, seg) in file.segments.iter().enumerate() {
+        let floats = match &seg.body {
+            SegmentBody::Dense { floats, .. } | SegmentBody::Sparse { floats, .. } => floats,
+        };
+        let n = seg.anchor.iter().flatten().chain(&seg.table).chain(floats).filter(|v| is_sub(v)).count();
+        note_sub(segm_at.get(s).copied().unwrap_or(0), n);
+    }
+    if let Some((at, n)) = subnormal {
+        issues.push(issue("I_SUBNORMAL_VALUES", Severity::Info, at, format!("{n} stored values are subnormal: a decoder that flushes subnormals to zero will not be bit-exact")));
+    }
+
+    // Per segment: unused/duplicate table entries, anchors, the cheaper mode.
+    let mut widest_table = 0usize;
+    let mut index_cells = 0usize;
+    for (s, seg) in file.segments.iter().enumerate() {
+        let at = segm_at.get(s).copied().unwrap_or(0);
+        let anchor_at = at + 8 + 12;
+        let table_at = anchor_at + if seg.anchor.is_some() { 4 * m as u64 } else { 0 };
+        let label = format!("segment {s} (frames {}..{})", seg.first_frame, seg.first_frame + seg.rows as u32 - 1);
+        let l = seg.table.len();
+        widest_table = widest_table.max(l);
+        let indices = match &seg.body {
+            SegmentBody::Dense { indices, .. } | SegmentBody::Sparse { indices, .. } => indices,
+        };
+        index_cells += indices.len();
+        let mut used = vec![false; l];
+        for &i in indices {
+            used[i as usize] = true;
+        }
+        let unused: Vec<usize> = (0..l).filter(|&i| !used[i]).collect();
+        if !unused.is_empty() {
+            let list: Vec<String> = unused.iter().take(8).map(|i| i.to_string()).collect();
+            let more = if unused.len() > 8 { ", ..." } else { "" };
+            issues.push(issue(
+                "W_UNUSED_TABLE_ENTRIES",
+                Severity::Warning,
+                table_at + 4 * unused[0] as u64,
+                format!("{label}: {} of {l} table entries are never used (entries {}{more}); they cost {} bytes", unused.len(), list.join(", "), 4 * unused.len()),
+            ));
+        }
+        let mut seen = std::collections::HashMap::new();
+        let mut dups = 0;
+        let mut first_dup = None;
+        for (i, v) in seg.table.iter().enumerate() {
+            if seen.insert(v.to_bits(), i).is_some() {
+                dups += 1;
+                first_dup.get_or_insert(i);
+            }
+        }
+        if let Some(i) = first_dup {
+            issues.push(issue("I_DUPLICATE_TABLE_ENTRIES", Severity::Info, table_at + 4 * i as u64, format!("{label}: {dups} table entries repeat an earlier entry's value")));
+        }
+
+        // The pose a decoder holds before this segment: the previous frame.
+        let prev = (seg.first_frame as usize - 1) * src;
+        let mut pose = frames[prev..prev + src].to_vec();
+        if let Some(a) = &seg.anchor {
+            let diff: Vec<usize> = (0..m).filter(|&j| a[j].to_bits() != pose[h.column_order[j] as usize].to_bits()).collect();
+            if let Some(&j) = diff.first() {
+                let c = h.column_order[j] as usize;
+                issues.push(issue(
+                    "W_ANCHOR_MISMATCH",
+                    Severity::Warning,
+                    anchor_at + 4 * j as u64,
+                    format!(
+                        "{label}: the anchor differs from the continuously decoded pose in {} of {m} columns (first: column {j}, DOF {c}: anchor {:e}, decoded {:e}); decoding from here and from frame 0 gives different frames",
+                        diff.len(),
+                        a[j],
+                        pose[c]
+                    ),
+                ));
+            }
+            for (j, &c) in h.column_order.iter().enumerate() {
+                pose[c as usize] = a[j];
+            }
+        }
+        if let Some((current, other, other_size, size)) = cheaper_mode(file, s, pose) {
+            issues.push(issue(
+                "I_SEGMENT_MODE_NOT_SMALLEST",
+                Severity::Info,
+                at,
+                format!("{label} is {current} ({size} payload bytes); {other} coding would take {other_size} bytes for the same frames"),
+            ));
+        }
+    }
+    if w > 1 && widest_table <= 256 && index_cells > 0 {
+        let narrow = (1..=MAX_INDEX_BITS).find(|&b| widest_table <= 1 << b).unwrap_or(8);
+        issues.push(issue(
+            "W_INDEX_WIDER_THAN_NEEDED",
+            Severity::Warning,
+            head_at + 3,
+            format!(
+                "index_bits is {} but no table has more than {widest_table} entries: with index_bits {narrow} each of the {index_cells} indices would take 1 byte instead of {w}",
+                h.index_bits
+            ),
+        ));
+    }
+}
+
+/// If the other coding mode stores segment `s` in fewer bytes with bit-identical
+/// frames: (current mode, other mode, other size, current size). `pose` is the pose
+/// before the first row (anchor applied).
+fn cheaper_mode(file: &SibFile, s: usize, mut pose: Vec<f32>) -> Option<(&'static str, &'static str, usize, usize)> {
+    let h = &file.header;
+    let seg = &file.segments[s];
+    let (m, f, w) = (h.coded_dofs(), h.fdf as usize, h.index_width());
+    let cols = &h.column_order;
+    let rows = seg.rows as usize;
+    let anchored = seg.anchor.is_some();
+    let l = seg.table.len();
+    let size = seg.payload_len(h);
+    match &seg.body {
+        SegmentBody::Dense { floats, indices } => {
+            // Sparse: drop every value whose addition leaves the pose's bits unchanged.
+            let (mut pf, mut pi) = (0, 0);
+            for r in 0..rows {
+                for j in 0..m {
+                    let v = if j < f { floats[r * f + j] } else { seg.table[indices[r * (m - f) + j - f] as usize] };
+                    let c = cols[j] as usize;
+                    let sum = pose[c] + v;
+                    if sum.to_bits() != pose[c].to_bits() {
+                        if j < f {
+                            pf += 1;
+                        } else {
+                            pi += 1;
+                        }
+                    }
+                    pose[c] = sum;
+                }
+            }
+            let other = sparse_payload_len(m, w, rows, l, anchored, pf, pi);
+            (other < size).then_some(("dense", "sparse", other, size))
+        }
+        SegmentBody::Sparse { masks, floats, indices } => {
+            // Dense: a dropped index column needs a table entry that adds nothing:
+            // -0.0 always, +0.0 unless the pose value is -0.0.
+            let has_neg_zero = seg.table.iter().any(|v| v.to_bits() == 0x8000_0000);
+            let has_pos_zero = seg.table.iter().any(|v| v.to_bits() == 0);
+            let mask_len = m.div_ceil(8);
+            let (mut fi, mut ii) = (0, 0);
+            let mut need_entry = false;
+            for r in 0..rows {
+                let mask = &masks[r * mask_len..(r + 1) * mask_len];
+                for j in 0..m {
+                    let c = cols[j] as usize;
+                    let present = (mask[j >> 3] >> (j & 7)) & 1 == 1;
+                    if present {
+                        let v = if j < f {
+                            fi += 1;
+                            floats[fi - 1]
+                        } else {
+                            ii += 1;
+                            seg.table[indices[ii - 1] as usize]
+                        };
+                        pose[c] += v;
+                    } else if j >= f && !has_neg_zero && !(has_pos_zero && pose[c].to_bits() != 0x8000_0000) {
+                        need_entry = true;
+                    }
+                }
+            }
+            let l2 = l + need_entry as usize;
+            if l2 > 1usize << h.index_bits {
+                return None;
+            }
+            let other = dense_payload_len(m, f, w, rows, l2, anchored);
+            (other < size).then_some(("sparse", "dense", other, size))
+        }
+    }
+}
+
+impl Report {
+    /// The report as text: one line per issue (`severity code @offset message`).
+    pub fn to_text(&self, file: &str) -> String {
+        let mut s = String::new();
+        for i in &self.issues {
+            s.push_str(&format!("{:<7} {:<28} @{:<8} {}\n", i.severity.name(), i.code, i.offset, i.message));
+        }
+        s.push_str(&format!(
+            "{file}: {} ({} error{}, {} warning{}, {} info{})\n",
+            if self.valid { "valid" } else { "INVALID" },
+            self.errors,
+            if self.errors == 1 { "" } else { "s" },
+            self.warnings,
+            if self.warnings == 1 { "" } else { "s" },
+            self.infos,
+            if self.infos == 1 { "" } else { "s" },
+        ));
+        s
+    }
+}
