@@ -1,0 +1,295 @@
+//! BAP-Indexing (paper Sec. III-A): equal-frequency bucketing of a segment's values
+//! into at most `2^b` buckets, with the paper's resolution quantization term (RQT).
+//!
+//! 1. Every value `v` is multiplied by the RQT `M` and rounded to an integer key
+//!    (Step 1). `M` is a power of ten; by default ([`auto_rqt`]) the one that keeps
+//!    seven significant digits of the largest magnitude in the pool, the precision of
+//!    an `f32`, so that only values an `f32` can barely tell apart share a key.
+//! 2. The histogram of the keys is cut into vertical strips of (as nearly as the
+//!    histogram allows) equal area (Step 2): walking the keys in order, a strip closes
+//!    as soon as it holds `remaining values / remaining strips`, or one key earlier when
+//!    that is closer to the target. A key is never split, so a heavy key makes a strip
+//!    on its own and fewer than `2^b` strips may result; when no more keys remain than
+//!    strips, every key gets its own strip. Key 0 (the exact zeros: dropped values and
+//!    DOFs at rest) always forms a strip of its own, and so do rare extreme keys
+//!    (beyond [`OUTLIER_FACTOR`] times the 99th percentile of the magnitudes, at most
+//!    `2^b / 16` of them, farthest first): an Euler angle wrapping from +180° to -180°
+//!    is a single 360° difference that a strip of ordinary values would represent
+//!    badly, and in closed loop a badly represented jump takes many frames to catch
+//!    up.
+//! 3. A strip's representative is the mean of its members, the value that minimises
+//!    the squared error of replacing them (the strip of key 0 is represented by exactly
+//!    0.0, so that a dropped value and a zero difference are the same table entry).
+//!    Equal representatives are merged; the table is sorted and strictly increasing.
+//!
+//! The table always holds 0.0 (added, or put in place of the entry nearest zero when
+//! the pool has no zero), so a dropped value always has an index in a dense segment.
+
+/// At most `2^b / OUTLIER_SHARE` strips go to outliers.
+pub const OUTLIER_SHARE: usize = 16;
+/// A key is an outlier when its magnitude exceeds this many times the 99th percentile
+/// of the pool's magnitudes (Euler angles wrapping at ±180°, capture glitches).
+pub const OUTLIER_FACTOR: f64 = 4.0;
+
+/// Table entry index meaning "value 0" in a code matrix (the encoder's marker for
+/// a dropped or zero value, whatever index 0.0 has in the table).
+pub const ZERO_CODE: u16 = u16::MAX;
+
+/// The RQT that keeps 7 significant digits of `max_abs`: `10^(6 - floor(log10(max_abs)))`.
+pub fn auto_rqt(max_abs: f64) -> f64 {
+    if !(max_abs > 0.0) || !max_abs.is_finite() {
+        return 1.0;
+    }
+    10f64.powi(6 - max_abs.log10().floor() as i32)
+}
+
+/// A segment's lookup table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Table {
+    /// Strictly increasing; holds 0.0 at [`Table::zero`].
+    pub entries: Vec<f32>,
+    /// `entries` as `f64`, for [`Table::nearest`].
+    wide: Vec<f64>,
+    pub zero: usize,
+    /// The RQT used.
+    pub rqt: f64,
+    /// Last key of each strip, increasing (for [`Table::entry_of_member`]).
+    upper_keys: Vec<i64>,
+    /// Entry of each strip.
+    strip_entry: Vec<u16>,
+}
+
+#[inline]
+fn key(v: f64, rqt: f64) -> i64 {
+    (v * rqt).round() as i64
+}
+
+impl Table {
+    /// Bucket `pool` into at most `2^bits` strips (see the module documentation).
+    pub fn build(pool: &[f64], bits: u8, rqt: Option<f64>) -> Table {
+        let max_abs = pool.iter().fold(0f64, |a, v| a.max(v.abs()));
+        let rqt = rqt.unwrap_or_else(|| auto_rqt(max_abs));
+        let mut pairs: Vec<(i64, f64)> = pool.iter().map(|&v| (key(v, rqt), v)).collect();
+        pairs.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        // Distinct keys: (key, count, sum).
+        let mut distinct: Vec<(i64, usize, f64)> = Vec::new();
+        for &(k, v) in &pairs {
+            match distinct.last_mut() {
+                Some(last) if last.0 == k => {
+                    last.1 += 1;
+                    last.2 += v;
+                }
+                _ => distinct.push((k, 1, v)),
+            }
+        }
+        let nb = 1usize << bits;
+        let d = distinct.len();
+        // Strips of their own: key 0, and rare extreme keys (outliers).
+        let mut forced = vec![false; d];
+        let zero_pos = distinct.binary_search_by_key(&0, |x| x.0).ok();
+        if let Some(z) = zero_pos {
+            forced[z] = true;
+        }
+        let budget = if nb >= 32 { nb / OUTLIER_SHARE } else { 0 };
+        if budget > 0 && !pairs.is_empty() {
+            let mut mags: Vec<f64> = pairs.iter().map(|p| p.1.abs()).collect();
+            let rank = ((mags.len() as f64 * 0.99).ceil() as usize).clamp(1, mags.len()) - 1;
+            let (_, q99, _) = mags.select_nth_unstable_by(rank, f64::total_cmp);
+            let limit = OUTLIER_FACTOR * *q99 * rqt;
+            if limit > 0.0 {
+                // The `budget` keys farthest from zero beyond the limit.
+                let mut far: Vec<usize> = (0..d).filter(|&i| (distinct[i].0 as f64).abs() > limit).collect();
+                far.sort_by(|&a, &b| distinct[b].0.unsigned_abs().cmp(&distinct[a].0.unsigned_abs()).then(a.cmp(&b)));
+                for &i in far.iter().take(budget) {
+                    forced[i] = true;
+                }
+            }
+        }
+        // Forced keys from each position on.
+        let mut forced_suffix = vec![0usize; d + 1];
+        for i in (0..d).rev() {
+            forced_suffix[i] = forced_suffix[i + 1] + forced[i] as usize;
+        }
+        let mut rem_normal = distinct.iter().zip(&forced).filter(|(_, &f)| !f).map(|(x, _)| x.1).sum::<usize>() as f64;
+        let mut strips: Vec<(usize, usize)> = Vec::new();
+        let mut i = 0;
+        let mut rem_b = nb;
+        while i < d {
+            if d - i <= rem_b {
+                strips.extend((i..d).map(|k| (k, k + 1)));
+                break;
+            }
+            if rem_b == 1 || rem_b <= forced_suffix[i] {
+                strips.push((i, d));
+                break;
+            }
+            let start = i;
+            if forced[i] {
+                i += 1;
+            } else {
+                let target = rem_normal / (rem_b - forced_suffix[i]) as f64;
+                let mut cnt = 0usize;
+                while i < d && !forced[i] {
+                    let c = distinct[i].1;
+                    let with = (cnt + c) as f64;
+                    if cnt > 0 && with > target && with - target > target - cnt as f64 {
+                        break;
+                    }
+                    cnt += c;
+                    i += 1;
+                    if cnt as f64 >= target {
+                        break;
+                    }
+                }
+                rem_normal -= cnt as f64;
+            }
+            strips.push((start, i));
+            rem_b -= 1;
+        }
+        // Representatives.
+        let mut reps: Vec<f32> = strips
+            .iter()
+            .map(|&(a, b)| {
+                let holds_zero = zero_pos.is_some_and(|z| a <= z && z < b);
+                if holds_zero {
+                    0.0
+                } else {
+                    let (c, s) = distinct[a..b].iter().fold((0usize, 0f64), |(c, s), x| (c + x.1, s + x.2));
+                    (s / c as f64) as f32
+                }
+            })
+            .collect();
+        let mut upper_keys: Vec<i64> = strips.iter().map(|&(_, b)| distinct[b - 1].0).collect();
+        if !reps.contains(&0.0) {
+            if reps.len() < nb {
+                // A strip of no members, so that 0.0 has an entry.
+                let pos = reps.partition_point(|&r| r < 0.0);
+                reps.insert(pos, 0.0);
+                // No member maps to it: it shares its upper key with the strip before it.
+                let k = if pos == 0 { i64::MIN } else { upper_keys[pos - 1] };
+                upper_keys.insert(pos, k);
+            } else {
+                let pos = (0..reps.len()).min_by(|&a, &b| reps[a].abs().total_cmp(&reps[b].abs())).expect("nb >= 2 strips");
+                reps[pos] = 0.0;
+            }
+        }
+        // Merge equal representatives (and any out-of-order rounding).
+        let mut entries: Vec<f32> = Vec::with_capacity(reps.len());
+        let mut strip_entry = Vec::with_capacity(reps.len());
+        for &r in &reps {
+            if entries.last().map_or(true, |&l| r > l) {
+                entries.push(r);
+            }
+            strip_entry.push((entries.len() - 1) as u16);
+        }
+        let zero = entries.iter().position(|&e| e == 0.0).expect("0.0 was put in the table");
+        let wide = entries.iter().map(|&e| e as f64).collect();
+        Table { entries, wide, zero, rqt, upper_keys, strip_entry }
+    }
+
+    /// The entry of the strip `v` was bucketed into (`v` must be a member of the pool
+    /// the table was built from; open-loop quantization).
+    #[inline]
+    pub fn entry_of_member(&self, v: f64) -> u16 {
+        let k = key(v, self.rqt);
+        let s = self.upper_keys.partition_point(|&u| u < k).min(self.upper_keys.len() - 1);
+        self.strip_entry[s]
+    }
+
+    /// The entry nearest to `r` (ties: the lower entry).
+    #[inline]
+    pub fn nearest(&self, r: f64) -> u16 {
+        let e = &self.wide;
+        // Branch-free lower bound: the last entry < r, or 0.
+        let mut base = 0usize;
+        let mut len = e.len();
+        while len > 1 {
+            let half = len / 2;
+            base += ((e[base + half] < r) as usize) * half;
+            len -= half;
+        }
+        // e[base] < r <= e[base + 1], or r <= e[0].
+        if e[base] >= r || base + 1 == e.len() {
+            return base as u16;
+        }
+        if e[base + 1] - r < r - e[base] {
+            (base + 1) as u16
+        } else {
+            base as u16
+        }
+    }
+
+    /// Replace every entry (except 0.0) that was assigned a value by the mean of the
+    /// values assigned to it (`sums[e] / counts[e]`); a Lloyd step. The table is
+    /// sorted and merged again; strip membership no longer applies afterwards.
+    pub fn refit(&mut self, sums: &[f64], counts: &[u32]) {
+        let mut reps: Vec<f32> = self
+            .entries
+            .iter()
+            .enumerate()
+            .map(|(e, &v)| if e == self.zero || counts[e] == 0 { v } else { (sums[e] / counts[e] as f64) as f32 })
+            .collect();
+        reps.sort_by(f32::total_cmp);
+        reps.dedup();
+        self.zero = reps.iter().position(|&e| e == 0.0).expect("0.0 stays in the table");
+        self.wide = reps.iter().map(|&e| e as f64).collect();
+        self.entries = reps;
+        self.upper_keys.clear();
+        self.strip_entry.clear();
+    }
+
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equal_frequency_and_zero_strip() {
+        let pool: Vec<f64> = (0..1000).map(|i| (i as f64 - 500.0) / 100.0).collect();
+        let t = Table::build(&pool, 4, None);
+        assert!(t.entries.len() <= 16);
+        assert_eq!(t.entries[t.zero], 0.0);
+        assert!(t.entries.windows(2).all(|w| w[0] < w[1]));
+        // Every member maps to an entry near it.
+        for &v in &pool {
+            let e = t.entries[t.entry_of_member(v) as usize] as f64;
+            assert!((e - v).abs() < 1.0, "{v} -> {e}");
+        }
+    }
+
+    #[test]
+    fn few_distinct_values_get_exact_entries() {
+        let pool = [0.5, 0.5, -0.25, 0.0, 2.0];
+        let t = Table::build(&pool, 8, None);
+        assert_eq!(t.entries, vec![-0.25, 0.0, 0.5, 2.0]);
+        assert_eq!(t.nearest(0.4), 2);
+        assert_eq!(t.nearest(-9.0), 0);
+        assert_eq!(t.nearest(9.0), 3);
+        assert_eq!(t.nearest(1.25), 2); // tie: the lower entry
+        assert_eq!(t.nearest(1.26), 3);
+        for i in -300..300 {
+            let r = i as f64 / 100.0;
+            let best = (0..t.entries.len()).min_by(|&a, &b| (t.entries[a] as f64 - r).abs().total_cmp(&(t.entries[b] as f64 - r).abs())).unwrap();
+            assert_eq!((t.entries[t.nearest(r) as usize] as f64 - r).abs(), (t.entries[best] as f64 - r).abs(), "{r}");
+        }
+        assert_eq!(t.entries[t.entry_of_member(-0.25) as usize], -0.25);
+    }
+
+    #[test]
+    fn zero_is_forced_in() {
+        let pool = [1.0, 2.0, 3.0];
+        let t = Table::build(&pool, 1, None);
+        assert_eq!(t.entries.len(), 2);
+        assert!(t.entries.contains(&0.0));
+        let t = Table::build(&pool, 8, None);
+        assert_eq!(t.entries, vec![0.0, 1.0, 2.0, 3.0]);
+    }
+}

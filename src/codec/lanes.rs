@@ -1,0 +1,260 @@
+//! The two ways a coded column can be coded, computed for *every* coded column:
+//!
+//! - the **float lane**: the column as `f32` differences (what columns `0..F` use);
+//! - the **index lane** for one segment length `n_d`: the column as indices into the
+//!   segment tables (what columns `F..m` use).
+//!
+//! Given the segment length, a column's coded values and reconstruction depend only on
+//! the column itself and on the segment tables, and the tables are built from all coded
+//! columns (the paper pools the whole of `d`, Sec. III-A Step 1), whatever `F` is. So an
+//! encoding with `F` float columns is the float lane of columns `0..F` next to the index
+//! lane of columns `F..m`, which makes every `F` of one `n_d` cost one index-lane pass
+//! (the "incremental FDF" of the parameter search). A value coded as zero (dropped, or
+//! quantized to the 0.0 entry) reconstructs the same in a dense segment (index of 0.0 /
+//! float 0.0) and in a sparse one (mask bit clear), so the choice of segment mode is a
+//! pure size choice made afterwards.
+
+use super::indexing::{Table, ZERO_CODE};
+use super::prep::Prepared;
+use super::sparsing::Sparsing;
+use super::{LoopMode, Settings};
+
+/// The values the open loop emits (paper Sec. IV on `d` itself): per coded column,
+/// `n - 1` values, 0 where sparsing dropped the difference. Dropping does not depend
+/// on quantization in open loop, so this is shared by both lanes and every `n_d`.
+#[derive(Clone, Debug)]
+pub struct OpenLoopValues {
+    pub values: Vec<Vec<f64>>,
+}
+
+impl OpenLoopValues {
+    pub fn new(prep: &Prepared, sp: &Sparsing) -> OpenLoopValues {
+        let values = prep
+            .cols
+            .iter()
+            .enumerate()
+            .map(|(j, x)| {
+                let mut acc = 0f64;
+                (1..prep.n)
+                    .map(|i| {
+                        acc += x[i] as f64 - x[i - 1] as f64;
+                        if sp.keep(j, acc) {
+                            std::mem::take(&mut acc)
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        OpenLoopValues { values }
+    }
+}
+
+/// Every coded column coded as `f32` differences.
+#[derive(Clone, Debug)]
+pub struct FloatLane {
+    /// Per column, `n - 1` values (row `i - 1` reconstructs frame `i`); 0.0 = zero.
+    pub values: Vec<Vec<f32>>,
+    /// Per column, `n` reconstructed values.
+    pub recon: Vec<Vec<f32>>,
+    /// Per column, `n` prefix counts of nonzero values (`present[j][i]` = count in rows `< i`).
+    pub present_prefix: Vec<Vec<u32>>,
+}
+
+impl FloatLane {
+    pub fn new(prep: &Prepared, sp: &Sparsing, loop_mode: LoopMode, open: Option<&OpenLoopValues>) -> FloatLane {
+        let n = prep.n;
+        let mut values = Vec::with_capacity(prep.m());
+        let mut recon = Vec::with_capacity(prep.m());
+        for (j, x) in prep.cols.iter().enumerate() {
+            let mut p = x[0];
+            let mut v_col = Vec::with_capacity(n.saturating_sub(1));
+            let mut r_col = Vec::with_capacity(n);
+            r_col.push(p);
+            for i in 1..n {
+                let v = match loop_mode {
+                    LoopMode::Closed => {
+                        let r = x[i] as f64 - p as f64;
+                        if sp.keep(j, r) {
+                            r as f32
+                        } else {
+                            0.0
+                        }
+                    }
+                    LoopMode::Open => open.expect("open-loop values").values[j][i - 1] as f32,
+                };
+                let v = if v == 0.0 { 0.0 } else { v };
+                if v != 0.0 {
+                    p += v;
+                }
+                v_col.push(v);
+                r_col.push(p);
+            }
+            values.push(v_col);
+            recon.push(r_col);
+        }
+        let present_prefix = values
+            .iter()
+            .map(|col| {
+                let mut acc = 0u32;
+                let mut out = Vec::with_capacity(col.len() + 1);
+                out.push(0);
+                for &v in col {
+                    acc += (v != 0.0) as u32;
+                    out.push(acc);
+                }
+                out
+            })
+            .collect();
+        FloatLane { values, recon, present_prefix }
+    }
+}
+
+/// Every coded column coded as indices, for one segment length.
+#[derive(Clone, Debug)]
+pub struct IndexLane {
+    pub segment_frames: usize,
+    pub tables: Vec<Table>,
+    /// Per column, `n - 1` codes: an entry of the row's segment table, or
+    /// [`ZERO_CODE`] for a zero value (never the table's 0.0 entry itself).
+    pub codes: Vec<Vec<u16>>,
+    /// Per column, `n` reconstructed values.
+    pub recon: Vec<Vec<f32>>,
+}
+
+/// One closed-loop pass over a segment with a given table.
+struct Pass {
+    codes: Vec<u16>,
+    recon: Vec<f32>,
+    sse: f64,
+    sums: Vec<f64>,
+    counts: Vec<u32>,
+}
+
+impl Pass {
+    fn new() -> Pass {
+        Pass { codes: Vec::new(), recon: Vec::new(), sse: 0.0, sums: Vec::new(), counts: Vec::new() }
+    }
+}
+
+/// The frames (rows) segment `s` reconstructs: `first..=last`.
+pub fn segment_rows(n: usize, nd: usize, s: usize) -> (usize, usize) {
+    let first = 1 + s * nd;
+    (first, (first + nd - 1).min(n - 1))
+}
+
+impl IndexLane {
+    pub fn new(prep: &Prepared, sp: &Sparsing, settings: &Settings, nd: usize, open: Option<&OpenLoopValues>) -> IndexLane {
+        let (n, m) = (prep.n, prep.m());
+        let segments = (n - 1).div_ceil(nd);
+        let mut codes: Vec<Vec<u16>> = vec![vec![ZERO_CODE; n - 1]; m];
+        let mut recon: Vec<Vec<f32>> = prep.cols.iter().map(|c| vec![c[0]; n]).collect();
+        let mut tables = Vec::with_capacity(segments);
+        let mut state: Vec<f32> = prep.cols.iter().map(|c| c[0]).collect();
+        let mut pool: Vec<f64> = Vec::new();
+        let (mut cur, mut best) = (Pass::new(), Pass::new());
+        for s in 0..segments {
+            let (first, last) = segment_rows(n, nd, s);
+            let rows = last + 1 - first;
+            pool.clear();
+            match settings.loop_mode {
+                LoopMode::Open => {
+                    let ov = &open.expect("open-loop values").values;
+                    for col in ov {
+                        pool.extend_from_slice(&col[first - 1..last]);
+                    }
+                    let table = Table::build(&pool, settings.bits, settings.rqt);
+                    for j in 0..m {
+                        let mut p = state[j];
+                        for i in first..=last {
+                            let v = ov[j][i - 1];
+                            let mut code = ZERO_CODE;
+                            if v != 0.0 {
+                                let e = table.entry_of_member(v);
+                                if e as usize != table.zero {
+                                    p += table.entries[e as usize];
+                                    code = e;
+                                }
+                            }
+                            codes[j][i - 1] = code;
+                            recon[j][i] = p;
+                        }
+                        state[j] = p;
+                    }
+                    tables.push(table);
+                }
+                LoopMode::Closed => {
+                    // The open-loop values of this segment, from the decoder's pose at its start.
+                    for (j, x) in prep.cols.iter().enumerate() {
+                        let mut p = state[j] as f64;
+                        for &xi in &x[first..=last] {
+                            let r = xi as f64 - p;
+                            if sp.keep(j, r) {
+                                pool.push(r);
+                                p = xi as f64;
+                            } else {
+                                pool.push(0.0);
+                            }
+                        }
+                    }
+                    let mut table = Table::build(&pool, settings.bits, settings.rqt);
+                    closed_pass(prep, sp, &table, &state, first, last, &mut best);
+                    let mut best_table = table.clone();
+                    for _ in 0..settings.refits {
+                        table.refit(&best.sums, &best.counts);
+                        closed_pass(prep, sp, &table, &state, first, last, &mut cur);
+                        if cur.sse < best.sse {
+                            std::mem::swap(&mut cur, &mut best);
+                            best_table = table.clone();
+                        } else {
+                            break;
+                        }
+                    }
+                    for j in 0..m {
+                        codes[j][first - 1..last].copy_from_slice(&best.codes[j * rows..(j + 1) * rows]);
+                        recon[j][first..=last].copy_from_slice(&best.recon[j * rows..(j + 1) * rows]);
+                        state[j] = best.recon[j * rows + rows - 1];
+                    }
+                    tables.push(best_table);
+                }
+            }
+        }
+        IndexLane { segment_frames: nd, tables, codes, recon }
+    }
+}
+
+/// Closed-loop quantization of rows `first..=last` of every column with `table`,
+/// starting from the decoder's pose `state`. Codes and reconstruction are stored
+/// column by column (`rows` per column).
+fn closed_pass(prep: &Prepared, sp: &Sparsing, table: &Table, state: &[f32], first: usize, last: usize, out: &mut Pass) {
+    out.codes.clear();
+    out.recon.clear();
+    out.sse = 0.0;
+    out.sums.clear();
+    out.sums.resize(table.len(), 0.0);
+    out.counts.clear();
+    out.counts.resize(table.len(), 0);
+    let mut sse = 0f64;
+    for (j, x) in prep.cols.iter().enumerate() {
+        let mut p = state[j];
+        for &xi in &x[first..=last] {
+            let r = xi as f64 - p as f64;
+            let mut code = ZERO_CODE;
+            if sp.keep(j, r) {
+                let e = table.nearest(r);
+                out.sums[e as usize] += r;
+                out.counts[e as usize] += 1;
+                if e as usize != table.zero {
+                    p += table.entries[e as usize];
+                    code = e;
+                }
+            }
+            let err = xi as f64 - p as f64;
+            sse += err * err;
+            out.codes.push(code);
+            out.recon.push(p);
+        }
+    }
+    out.sse = sse;
+}
