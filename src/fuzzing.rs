@@ -587,11 +587,194 @@ pub fn structured(data: &[u8]) {
 // ---------------------------------------------------------------------------------
 // encode
 
-/// Target `encode`: arbitrary small motions through the encoder. (The encoder in
-/// `crate::codec` is not written yet; until it is, this target only checks that the
-/// input can be turned into a motion.)
+/// A small NaN-free value series of one DOF: constant, ramp, random walk, free
+/// values, or with rare large, tiny and subnormal values.
+fn arbitrary_series(u: &mut Unstructured<'_>, frames: usize) -> arbitrary::Result<Vec<f32>> {
+    let small = |u: &mut Unstructured<'_>| -> arbitrary::Result<f32> { Ok(u.int_in_range(-4096i32..=4096)? as f32 / 64.0) };
+    let mut v = Vec::with_capacity(frames);
+    match u.int_in_range(0u8..=5)? {
+        0 => v.resize(frames, small(u)?),
+        1 => {
+            let (a, d) = (small(u)?, small(u)? / 16.0);
+            v.extend((0..frames).map(|i| a + d * i as f32));
+        }
+        2 | 3 => {
+            let mut x = small(u)?;
+            for _ in 0..frames {
+                v.push(x);
+                x += u.int_in_range(-64i32..=64).unwrap_or(0) as f32 / 256.0;
+            }
+        }
+        4 => {
+            for _ in 0..frames {
+                v.push(small(u)?);
+            }
+        }
+        _ => {
+            for _ in 0..frames {
+                v.push(match u.int_in_range(0u8..=7)? {
+                    0 => f32::from_bits(u.int_in_range(1u32..=0x007F_FFFF)?),
+                    1 => u.int_in_range(-20_000i32..=20_000)? as f32,
+                    2 => -0.0,
+                    3 => 1e-6 * u.int_in_range(-100i32..=100)? as f32,
+                    _ => small(u)?,
+                });
+            }
+        }
+    }
+    Ok(v)
+}
+
+/// An arbitrary small motion: no skeleton, MPEG-4 BAP ids, a BVH chain or an
+/// Acclaim chain; 1-24 frames, 1-8 DOF columns (a skeleton may have none).
+pub fn arbitrary_motion(u: &mut Unstructured<'_>) -> arbitrary::Result<crate::motion::Motion> {
+    use crate::motion::{Channel, ChannelKind, Convention, EulerOrder, FrameRate, Joint, Motion};
+    let frames = u.int_in_range(1usize..=24)?;
+    let frame_rate = FrameRate::new(u.int_in_range(1..=240)?, if u.ratio(3, 4)? { 1 } else { u.int_in_range(1..=1001)? });
+    let shape = u.int_in_range(0u8..=3)?;
+    let (mut dof_names, mut bap_ids, mut skeleton) = (Vec::new(), None, None);
+    match shape {
+        0 => dof_names = (0..u.int_in_range(1usize..=8)?).map(|k| format!("dof{k}")).collect(),
+        1 => {
+            let mut ids: Vec<u16> = (0..u.int_in_range(1usize..=8)?).map(|_| u.int_in_range(1u16..=296).unwrap_or(1)).collect();
+            ids.sort_unstable();
+            ids.dedup();
+            dof_names = ids.iter().map(|i| format!("bap{i}")).collect();
+            bap_ids = Some(ids);
+        }
+        _ => {
+            let convention = if shape == 2 { Convention::Bvh } else { Convention::Acclaim };
+            let mut joints = Vec::new();
+            let mut next = 0usize;
+            for i in 0..u.int_in_range(1usize..=3)? {
+                let mut channels = Vec::new();
+                let kinds: &[ChannelKind] = if i == 0 { &ChannelKind::ALL } else { &ChannelKind::ALL[3..] };
+                for &kind in kinds {
+                    if u.ratio(1, 2)? {
+                        channels.push(Channel { kind, dof: next });
+                        dof_names.push(format!("j{i}.{}", kind.bvh_name()));
+                        next += 1;
+                    }
+                }
+                let len = u.int_in_range(1i32..=64)? as f32 / 8.0;
+                joints.push(Joint {
+                    name: format!("j{i}"),
+                    parent: i.checked_sub(1),
+                    offset: if i == 0 { [0.0; 3] } else { [0.0, -len, 0.0] },
+                    axis: [0.0, 0.0, if convention == Convention::Acclaim { u.int_in_range(-90i32..=90)? as f32 } else { 0.0 }],
+                    axis_order: *u.choose(&EulerOrder::ALL)?,
+                    channels,
+                    end_site: Some([0.0, -1.0, 0.0]),
+                });
+            }
+            let cm_per_unit = if u.arbitrary()? { Some(2.54 / 0.45) } else { None };
+            skeleton = Some(crate::motion::Skeleton { convention, joints, cm_per_unit, degrees: true });
+        }
+    }
+    let m = dof_names.len();
+    let columns: Vec<Vec<f32>> = (0..m).map(|_| arbitrary_series(u, frames)).collect::<arbitrary::Result<_>>()?;
+    let values = (0..frames * m).map(|i| columns[i % m][i / m]).collect();
+    Ok(Motion { name: "fuzz".into(), frame_rate, dof_names, bap_ids, skeleton, values })
+}
+
+/// Arbitrary encoder options: fixed parameters or a search goal, and settings.
+pub fn arbitrary_encode_options(u: &mut Unstructured<'_>, frames: usize, dofs: usize) -> arbitrary::Result<crate::codec::EncodeOptions> {
+    use crate::codec::{EncodeOptions, Goal, LoopMode, SearchMode, Settings, Variant};
+    let mut settings = if u.ratio(3, 4)? { Settings::improved() } else { Settings::paper() };
+    if u.ratio(1, 4)? {
+        settings.loop_mode = LoopMode::Open;
+    }
+    settings.variant = if u.ratio(3, 4)? { settings.variant } else { *u.choose(&[Variant::Improved, Variant::Paper])? };
+    settings.bits = if u.ratio(2, 3)? { 8 } else { u.int_in_range(1..=16)? };
+    if u.ratio(1, 4)? {
+        settings.rqt = Some(*u.choose(&[1e-6, 1e-3, 0.01, 0.5])?);
+    }
+    settings.refits = u.int_in_range(0..=3)?;
+    if u.ratio(1, 4)? {
+        settings.anchor_every = Some(u.int_in_range(1..=4)?);
+    }
+    let k = *u.choose(&[0.0, 0.01, 0.1, 1.0, 10.0])?;
+    let mut opts = match u.int_in_range(0u8..=4)? {
+        0 | 1 => EncodeOptions::fixed(u.int_in_range(0..=dofs as u16 + 1)?, u.int_in_range(1..=frames as u16 + 1)?, k),
+        2 => EncodeOptions::search(Goal::MinMerit { max_ratio: *u.choose(&[0.05, 0.3, 1.0, 4.0])? }),
+        3 => EncodeOptions::search(Goal::MaxDefCm(*u.choose(&[0.0, 0.001, 0.1, 1.0, 25.0])?)),
+        _ => EncodeOptions::search(Goal::MaxErrorCm(*u.choose(&[0.0, 0.001, 0.1, 1.0, 25.0])?)),
+    };
+    opts.settings = settings;
+    if opts.goal.is_some() {
+        if u.ratio(1, 3)? {
+            opts.k = Some(k);
+        }
+        if u.ratio(1, 4)? {
+            opts.fdf = Some(u.int_in_range(0..=dofs as u16)?);
+        }
+        if u.ratio(1, 4)? {
+            opts.segment_frames = Some(u.int_in_range(1..=frames as u16)?);
+        }
+        // Exhaustive search is the reference the pruned one must match; small inputs only.
+        if frames * dofs <= 48 && u.ratio(1, 4)? {
+            opts.search = SearchMode::Exhaustive;
+        }
+    }
+    Ok(opts)
+}
+
+/// Target `encode`: the input drives [`arbitrary_motion`] and
+/// [`arbitrary_encode_options`]. The encoder must not panic and must not build an
+/// invalid file (`EncodeError::Container`); input, option and infeasibility errors
+/// are fine. An encoding must be self-consistent — its bytes are the canonical,
+/// valid bytes of its model, of exactly the predicted size, and decode (reference
+/// decoder) bit for bit to the frames it reports; the decoded motion is finite and
+/// has the motion's shape — and keep its promise: a search goal is met (DEF or
+/// largest error at most the bound in the goal's units, or the size within
+/// `max_ratio` of the raw size), and the exhaustive search (run on small inputs
+/// instead of the pruned one) finds a file of the same size as the pruned search.
 pub fn encode(data: &[u8]) {
-    let _ = data;
+    use crate::codec::{EncodeError, Goal, SearchMode};
+    let mut u = Unstructured::new(data);
+    let Ok(motion) = arbitrary_motion(&mut u) else { return };
+    let (frames, dofs) = (motion.frame_count(), motion.dof_count());
+    let Ok(opts) = arbitrary_encode_options(&mut u, frames.max(1), dofs) else { return };
+    let out = match crate::codec::encode(&motion, &opts) {
+        Ok(out) => out,
+        Err(EncodeError::Container(e)) => panic!("the encoder built an invalid file: {e}"),
+        Err(_) => return,
+    };
+    let what = format!("{opts:?}");
+    assert_eq!(out.file.write().as_deref().map_err(|e| e.to_string()), Ok(&out.bytes[..]), "{what}: bytes are not the model's canonical bytes");
+    assert_eq!(out.bytes.len() as u64, crate::codec::predicted_size(&out.file), "{what}: size differs from the prediction");
+    let d = crate::container::decode(&out.bytes, DecoderOptions::default()).unwrap_or_else(|e| panic!("{what}: the encoding does not decode: {e}"));
+    assert!(bits(&d.frames) == bits(&out.decoded), "{what}: the decoder's frames differ from the encoder's reconstruction");
+    assert_eq!(d.header.frame_count as usize, frames, "{what}: frame count");
+    assert_eq!(d.header.frame_rate, motion.frame_rate, "{what}: frame rate");
+    assert_eq!(out.decoded_motion.len(), frames * dofs, "{what}: decoded motion shape");
+    assert!(out.decoded_motion.iter().all(|v| v.is_finite()), "{what}: a decoded value is not finite");
+    assert!((out.params.fdf as usize) <= d.header.coded_dofs(), "{what}: F over the coded DOFs");
+    if let Some(s) = &out.stats.search {
+        assert_eq!(s.size, out.bytes.len() as u64, "{what}: the search's size is not the file's");
+    }
+    // The goal's promise, in the goal's units (cm when the skeleton's scale is known).
+    let r = &out.report;
+    let tol = |x: f64| x + 1e-9 * x.abs().max(1.0);
+    match opts.goal {
+        Some(Goal::MaxDefCm(x)) => {
+            let def = r.def_cm.unwrap_or(r.def);
+            assert!(def <= tol(x), "{what}: DEF {def} over the goal {x}");
+        }
+        Some(Goal::MaxErrorCm(x)) => {
+            let e = r.max_error_cm.unwrap_or(r.max_error);
+            assert!(e <= tol(x), "{what}: largest error {e} over the goal {x}");
+        }
+        Some(Goal::MinMerit { max_ratio }) => {
+            assert!(out.bytes.len() as f64 <= max_ratio * out.stats.raw_bytes as f64, "{what}: size over max_ratio * raw");
+        }
+        None => {}
+    }
+    if opts.search == SearchMode::Exhaustive && opts.goal.is_some() {
+        let pruned = crate::codec::encode(&motion, &crate::codec::EncodeOptions { search: SearchMode::Pruned, ..opts.clone() })
+            .unwrap_or_else(|e| panic!("{what}: the pruned search fails where the exhaustive one succeeds: {e}"));
+        assert_eq!(pruned.bytes.len(), out.bytes.len(), "{what}: pruned and exhaustive searches find different sizes");
+    }
 }
 
 // ---------------------------------------------------------------------------------

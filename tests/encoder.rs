@@ -1,11 +1,14 @@
 //! The Sparse-indexing encoder: round trips through the reference decoder, exact sizes,
-//! closed versus open loop, static DOFs, anchors, the BAP profile, determinism, and the
-//! parameter search against exhaustive search.
+//! closed versus open loop, static DOFs, column order, anchors, the BAP profile, edge
+//! cases, determinism, the error-bounded modes, the parameter search against
+//! exhaustive search (and its speed), and the `sibap encode` / `sibap demo` commands.
 
-use sibap::codec::{self, encode, EncodeOptions, Goal, LoopMode, SearchMode, Settings};
-use sibap::container::{self, CodingMode};
+use sibap::codec::{self, encode, EncodeOptions, Encoded, Goal, LoopMode, SearchMode, Settings, Variant};
+use sibap::container::{self, CodingMode, Profile};
+use sibap::metrics::Reference;
 use sibap::motion::{self, Motion};
 use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::Instant;
 
 fn corpus() -> Option<PathBuf> {
@@ -27,101 +30,633 @@ fn excerpt(mut m: Motion, frames: usize) -> Motion {
     m
 }
 
-/// Decode with the reference decoder and check it equals the encoder's reconstruction.
-fn check_round_trip(out: &codec::Encoded) {
+/// Every motion file of the corpus.
+fn corpus_files(c: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for dir in ["amc", "bvh", "bap"] {
+        let mut names: Vec<String> = std::fs::read_dir(c.join(dir))
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".amc") || n.ends_with(".bvh") || n.ends_with(".bap"))
+            .map(|n| format!("{dir}/{n}"))
+            .collect();
+        names.sort();
+        out.extend(names);
+    }
+    out
+}
+
+/// DEF and max error in cm when known, else in the report's unit.
+fn errors(e: &Encoded) -> (f64, f64) {
+    (e.report.def_cm.unwrap_or(e.report.def), e.report.max_error_cm.unwrap_or(e.report.max_error))
+}
+
+/// Decode with the reference decoder; check it equals the encoder's reconstruction,
+/// that the sizes agree (bytes, spec formula, search), and that the report measures
+/// the decoded motion.
+fn check_round_trip(motion: &Motion, out: &Encoded) {
     let dec = container::decode(&out.bytes, Default::default()).expect("decodes");
     assert_eq!(dec.frames.len(), out.decoded.len());
     assert!(dec.frames.iter().zip(&out.decoded).all(|(a, b)| a.to_bits() == b.to_bits()), "decoder output differs from the encoder's reconstruction");
-    assert_eq!(out.bytes.len() as u64, codec::predicted_size(&out.file));
+    assert_eq!(out.bytes.len() as u64, codec::predicted_size(&out.file), "size differs from the spec's formula");
+    assert_eq!(out.file.write().unwrap(), out.bytes);
     if let Some(s) = &out.stats.search {
-        assert_eq!(s.size, out.bytes.len() as u64, "the search's size is the file's size");
+        assert_eq!(s.size, out.bytes.len() as u64, "the search's exact size is the file's size");
     }
-}
-
-#[test]
-fn demo_fixed_round_trip() {
-    let m = sibap::demo::walk();
-    for (f, nd, k) in [(0u16, 60u16, 0.1), (20, 30, 0.1), (40, 119, 0.0), (64, 1, 0.3), (10, 359, 1.0)] {
-        let out = encode(&m, &EncodeOptions::fixed(f, nd, k)).unwrap();
-        check_round_trip(&out);
-        eprintln!(
-            "F={f} nd={nd} K={k}: {} bytes ratio {:.3} DEF {:.4} cm max {:.4} cm sparse {}/{} zero {:.2}",
-            out.bytes.len(),
-            out.bytes.len() as f64 / out.stats.raw_bytes as f64,
-            out.report.def_cm.unwrap(),
-            out.report.max_error_cm.unwrap(),
-            out.stats.sparse_segments,
-            out.stats.segments,
-            out.stats.zero_share
-        );
-    }
-}
-
-#[test]
-#[ignore]
-fn experiment() {
-    let m = sibap::demo::walk();
-    let goals: Vec<Goal> = match std::env::var("GOAL").as_deref() {
-        Ok("merit") => vec![Goal::MinMerit { max_ratio: 1.0 }],
-        _ => vec![Goal::MinMerit { max_ratio: 1.0 }, Goal::MaxDefCm(1.0), Goal::MaxErrorCm(0.5)],
+    // The report is the decoded motion's.
+    let big_m = dec.header.source_dofs as usize;
+    let md = motion.dof_count();
+    let ids: Vec<usize> = match &motion.bap_ids {
+        Some(ids) => ids.iter().map(|&i| i as usize - 1).collect(),
+        None => (0..md).collect(),
     };
-    for goal in goals {
-        for mode in [SearchMode::Pruned, SearchMode::Exhaustive] {
-            let mut o = EncodeOptions::search(goal);
-            o.search = mode;
-            let t = Instant::now();
-            let out = encode(&m, &o).unwrap();
-            let s = out.stats.search.clone().unwrap();
-            eprintln!(
-                "{goal:?} {mode:?}: F={} nd={} K={} size {} DEF {:.4} max {:.4}; {} candidates, {} measured, {:.2}s",
-                s.fdf,
-                s.segment_frames,
-                s.k,
-                s.size,
-                s.def,
-                s.max_error,
-                s.candidates,
-                s.measured,
-                t.elapsed().as_secs_f64()
-            );
+    let mut values = vec![0f32; motion.frame_count() * md];
+    for i in 0..motion.frame_count() {
+        for (c, &s) in ids.iter().enumerate() {
+            values[i * md + c] = dec.frames[i * big_m + s];
         }
     }
+    assert_eq!(Reference::new(motion).unwrap().measure(&values), out.report);
 }
 
+fn with(settings: Settings, mut o: EncodeOptions) -> EncodeOptions {
+    o.settings = settings;
+    o
+}
+
+fn open(mut s: Settings) -> Settings {
+    s.loop_mode = LoopMode::Open;
+    s
+}
+
+// ---------------------------------------------------------------------------------
+// Format, sizes, round trips
+
 #[test]
-#[ignore]
-fn profile_phase1() {
+fn demo_fixed_parameters_round_trip() {
     let m = sibap::demo::walk();
-    for _ in 0..2 {
-        let t = Instant::now();
-        let out = encode(&m, &EncodeOptions::search(Goal::MinMerit { max_ratio: 1.0 })).unwrap();
-        eprintln!("total {:.2}s {:?}", t.elapsed().as_secs_f64(), out.params);
+    for settings in [Settings::improved(), Settings::paper(), open(Settings::paper()), open(Settings::improved())] {
+        for (f, nd, k) in [(0u16, 60u16, 0.1), (20, 30, 0.1), (40, 119, 0.0), (66, 1, 0.3), (10, 359, 1.0), (5, 65535, 0.1)] {
+            let out = encode(&m, &with(settings.clone(), EncodeOptions::fixed(f, nd, k))).unwrap();
+            check_round_trip(&m, &out);
+            assert_eq!(out.params.fdf as usize, (f as usize).min(out.stats.coded_dofs));
+            assert!(out.bytes.len() < out.stats.raw_bytes as usize || f > 40);
+        }
     }
 }
 
 #[test]
-#[ignore]
-fn refit_effect() {
-    let mut ms = vec![("demo".to_string(), sibap::demo::walk())];
-    if let Some(c) = corpus() {
-        for f in ["amc/35_01.amc", "amc/49_18.amc", "bvh/Swagger.bvh"] {
-            ms.push((f.to_string(), excerpt(load(&c, f), 600)));
+fn other_index_widths_round_trip() {
+    let m = sibap::demo::walk_frames(120);
+    for bits in [1u8, 3, 8, 9, 12, 16] {
+        let mut o = EncodeOptions::fixed(4, 50, 0.1);
+        o.settings.bits = bits;
+        let out = encode(&m, &o).unwrap();
+        check_round_trip(&m, &out);
+        for s in &out.file.segments {
+            assert!(s.table.len() <= 1 << bits);
         }
     }
-    for (name, m) in &ms {
-        for (f, nd, k) in [(0u16, 120u16, 0.0), (20, 60, 0.0), (0, 120, 0.1)] {
-            let mut line = format!("{name} F={f} nd={nd} K={k}:");
-            for refits in [0usize, 1, 3, 6] {
-                let mut o = EncodeOptions::fixed(f, nd, k);
-                o.settings.refits = refits;
-                let out = encode(m, &o).unwrap();
-                line += &format!(" r{refits} {}B {:.4}", out.bytes.len(), out.report.def_cm.unwrap_or(out.report.def));
+}
+
+#[test]
+fn tables_hold_no_unused_entries() {
+    let m = sibap::demo::walk();
+    for k in [0.0, 0.1] {
+        let out = encode(&m, &EncodeOptions::fixed(10, 45, k)).unwrap();
+        let h = &out.file.header;
+        let (mm, f) = (h.coded_dofs(), h.fdf as usize);
+        for s in &out.file.segments {
+            let mut used = vec![false; s.table.len()];
+            match &s.body {
+                container::SegmentBody::Dense { indices, .. } | container::SegmentBody::Sparse { indices, .. } => {
+                    for &i in indices {
+                        used[i as usize] = true;
+                    }
+                }
             }
-            let mut o = EncodeOptions::fixed(f, nd, k);
-            o.settings.loop_mode = LoopMode::Open;
-            let out = encode(m, &o).unwrap();
-            line += &format!(" open {}B {:.4}", out.bytes.len(), out.report.def_cm.unwrap_or(out.report.def));
-            eprintln!("{line}");
+            assert!(used.iter().all(|&u| u), "segment at {} has unused table entries", s.first_frame);
+            assert!(s.table.windows(2).all(|w| w[0] < w[1]));
+            // Dense segments may carry the 0.0 entry (dropped values); sparse ones never code zeros.
+            if s.mode() == CodingMode::Sparse {
+                assert!(!s.table.contains(&0.0));
+            }
+            let _ = (mm, f);
         }
     }
+}
+
+#[test]
+fn closed_loop_reconstruction_tracks_the_input() {
+    // All floats, no sparsing: closed loop reproduces the motion to f32 rounding.
+    let m = sibap::demo::walk();
+    let out = encode(&m, &EncodeOptions::fixed(66, 60, 0.0)).unwrap();
+    let worst = m.values.iter().zip(&out.decoded_motion).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+    assert!(worst <= 2e-5, "{worst}");
+    // Index columns alone: the error does not grow along the clip.
+    let out = encode(&m, &EncodeOptions::fixed(0, 30, 0.0)).unwrap();
+    let md = m.dof_count();
+    let err_at = |i: usize| (0..md).map(|c| (m.values[i * md + c] - out.decoded_motion[i * md + c]).abs()).fold(0f32, f32::max);
+    let early = (1..60).map(err_at).fold(0f32, f32::max);
+    let late = (300..360).map(err_at).fold(0f32, f32::max);
+    assert!(late < 4.0 * early.max(1e-3), "closed-loop error grew from {early} to {late}");
+}
+
+// ---------------------------------------------------------------------------------
+// Static DOFs, column order, anchors, profiles
+
+#[test]
+fn static_dofs_are_dropped_through_the_mask() {
+    let m = sibap::demo::walk();
+    let names = |out: &Encoded| -> Vec<String> {
+        let coded: Vec<usize> = out.file.header.column_order.iter().map(|&c| c as usize).collect();
+        (0..m.dof_count()).filter(|c| !coded.contains(c)).map(|c| m.dof_names[c].clone()).collect()
+    };
+    let improved = encode(&m, &EncodeOptions::fixed(8, 60, 0.1)).unwrap();
+    let mut expect = vec!["Head.Yrotation", "LeftHand.Zrotation", "LeftToe.Zrotation", "LeftToe.Yrotation", "RightToe.Zrotation", "RightToe.Yrotation"];
+    let mut got = names(&improved);
+    expect.sort();
+    got.sort();
+    assert_eq!(got, expect, "improved: exactly constant and near-constant (1e-9) channels are static");
+    // The paper's encoder drops only exactly constant channels.
+    let paper = encode(&m, &with(Settings::paper(), EncodeOptions::fixed(8, 60, 0.1))).unwrap();
+    assert_eq!(names(&paper).len(), 5);
+    assert!(!names(&paper).contains(&"Head.Yrotation".to_string()));
+    // A static DOF decodes to its initial value, and the report counts its error.
+    for out in [&improved, &paper] {
+        check_round_trip(&m, out);
+        assert_eq!(out.stats.static_dofs, names(out).len());
+    }
+    let head = m.dof_names.iter().position(|n| n == "Head.Yrotation").unwrap();
+    let md = m.dof_count();
+    for i in 0..m.frame_count() {
+        assert_eq!(improved.decoded_motion[i * md + head], m.values[head]);
+    }
+}
+
+#[test]
+fn columns_are_in_hierarchy_order() {
+    let m = sibap::demo::walk();
+    let out = encode(&m, &EncodeOptions::fixed(8, 60, 0.1)).unwrap();
+    let levels = sibap::kinematics::dof_levels(&m);
+    let order = &out.file.header.column_order;
+    for w in order.windows(2) {
+        let (a, b) = (w[0] as usize, w[1] as usize);
+        assert!((levels[a], a) < (levels[b], b), "column order not by (level, source)");
+    }
+    // The root comes first: the first float columns are the root's channels.
+    assert!(order[..6].iter().all(|&c| m.dof_names[c as usize].starts_with("Hips.")));
+    assert_eq!(out.file.skeleton.as_ref().unwrap().1, sibap::kinematics::hierarchy_levels(m.skeleton.as_ref().unwrap()));
+}
+
+#[test]
+fn anchors_hold_the_decoder_pose() {
+    let m = sibap::demo::walk();
+    let mut o = EncodeOptions::fixed(10, 40, 0.1);
+    o.settings.anchor_every = Some(3);
+    let out = encode(&m, &o).unwrap();
+    check_round_trip(&m, &out);
+    let big_m = out.file.header.source_dofs as usize;
+    let mut anchored = 0;
+    for (s, seg) in out.file.segments.iter().enumerate() {
+        assert_eq!(seg.anchor.is_some(), s > 0 && s % 3 == 0, "segment {s}");
+        if let Some(a) = &seg.anchor {
+            anchored += 1;
+            let frame = seg.first_frame as usize - 1;
+            for (j, &c) in out.file.header.column_order.iter().enumerate() {
+                assert_eq!(a[j].to_bits(), out.decoded[frame * big_m + c as usize].to_bits());
+            }
+        }
+    }
+    assert_eq!(anchored, out.stats.anchors);
+    assert_eq!(anchored, 2); // 9 segments: 3 and 6
+    // The anchors cost exactly 4m bytes each.
+    let plain = encode(&m, &EncodeOptions::fixed(10, 40, 0.1)).unwrap();
+    assert_eq!(out.bytes.len(), plain.bytes.len() + anchored * 4 * out.stats.coded_dofs);
+    assert_eq!(out.decoded, plain.decoded);
+}
+
+#[test]
+fn bap_motions_use_the_mpeg4_profile() {
+    let Some(c) = corpus() else { return };
+    for file in ["bap/bye.bap", "bap/clap.bap", "bap/pause.bap", "bap/no.bap"] {
+        let m = load(&c, file);
+        let ids = m.bap_ids.clone().unwrap();
+        for o in [EncodeOptions::fixed(2, 30, 0.1), EncodeOptions::search(Goal::MinMerit { max_ratio: f64::INFINITY })] {
+            let out = encode(&m, &o).unwrap();
+            assert_eq!(out.file.header.profile, Profile::Mpeg4Bap, "{file}");
+            assert_eq!(out.file.header.source_dofs, *ids.iter().max().unwrap());
+            assert!(out.file.skeleton.is_none());
+            // Unlisted BAPs are uncoded with initial value 0.
+            for k in 0..out.file.header.source_dofs as usize {
+                if !ids.contains(&(k as u16 + 1)) {
+                    assert_eq!(out.file.header.initial_pose[k], 0.0);
+                    assert!(!out.file.header.column_order.contains(&(k as u16)));
+                }
+            }
+            check_round_trip(&m, &out);
+        }
+    }
+}
+
+#[test]
+fn edge_cases() {
+    let base = sibap::demo::walk();
+    // One frame: no segments; two frames: one segment of one row.
+    for frames in [1usize, 2, 3] {
+        let m = excerpt(base.clone(), frames);
+        for o in [EncodeOptions::fixed(3, 10, 0.1), EncodeOptions::search(Goal::MinMerit { max_ratio: f64::INFINITY }), EncodeOptions::search(Goal::MaxDefCm(0.5))] {
+            let out = encode(&m, &o).unwrap();
+            assert_eq!(out.file.segments.len(), (frames - 1).div_ceil(out.params.segment_frames as usize));
+            check_round_trip(&m, &out);
+        }
+    }
+    // A motion that never moves: no coded DOFs at all.
+    let mut still = excerpt(base.clone(), 50);
+    let md = still.dof_count();
+    let first = still.values[..md].to_vec();
+    for i in 0..50 {
+        still.values[i * md..(i + 1) * md].copy_from_slice(&first);
+    }
+    let out = encode(&still, &EncodeOptions::search(Goal::MaxErrorCm(0.0))).unwrap();
+    assert_eq!(out.file.header.coded_dofs(), 0);
+    assert_eq!(out.report.max_error, 0.0);
+    check_round_trip(&still, &out);
+    // Bad options are errors, not panics.
+    let m = excerpt(base, 30);
+    for o in [
+        EncodeOptions { segment_frames: Some(0), ..EncodeOptions::fixed(1, 1, 0.1) },
+        EncodeOptions { k: Some(-1.0), ..EncodeOptions::fixed(1, 1, 0.1) },
+        EncodeOptions { goal: None, segment_frames: None, ..EncodeOptions::fixed(1, 1, 0.1) },
+        EncodeOptions::search(Goal::MinMerit { max_ratio: 0.0 }),
+        EncodeOptions::search(Goal::MinMerit { max_ratio: 0.01 }),
+        EncodeOptions::search(Goal::MaxDefCm(-1.0)),
+        with(Settings { bits: 17, ..Settings::improved() }, EncodeOptions::fixed(1, 1, 0.1)),
+    ] {
+        let e = encode(&m, &o).unwrap_err().to_string();
+        assert!(!e.contains('\n') && !e.is_empty(), "{e}");
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// Closed versus open loop, paper versus improved
+
+#[test]
+fn closed_loop_def_is_at_most_open_loop_def_on_every_clip() {
+    let mut clips = vec![("demo".to_string(), sibap::demo::walk())];
+    if let Some(c) = corpus() {
+        for f in corpus_files(&c) {
+            clips.push((f.clone(), load(&c, &f)));
+        }
+    }
+    for (name, m) in &clips {
+        for (variant, settings) in [("paper", Settings::paper()), ("improved", Settings::improved())] {
+            for (f, nd, k) in [(0u16, 60u16, 0.1), (41, 60, 0.1), (10, 120, 0.0)] {
+                let closed = encode(m, &with(settings.clone(), EncodeOptions::fixed(f, nd, k))).unwrap();
+                let open = encode(m, &with(open(settings.clone()), EncodeOptions::fixed(f, nd, k))).unwrap();
+                let (dc, _) = errors(&closed);
+                let (dop, _) = errors(&open);
+                assert!(dc <= dop, "{name} {variant} F={f} n_d={nd} K={k}: closed-loop DEF {dc} > open-loop DEF {dop}");
+            }
+        }
+    }
+}
+
+#[test]
+fn improved_encoder_beats_the_paper_at_equal_size_on_the_demo() {
+    // Same size budget: the improved encoder finds a smaller T*DEF.
+    let m = sibap::demo::walk_frames(200);
+    let goal = Goal::MinMerit { max_ratio: 0.5 };
+    let paper = encode(&m, &with(open(Settings::paper()), EncodeOptions { k: Some(0.1), ..EncodeOptions::search(goal) })).unwrap();
+    let improved = encode(&m, &EncodeOptions { k: Some(0.1), ..EncodeOptions::search(goal) }).unwrap();
+    let merit = |e: &Encoded| e.bytes.len() as f64 * e.report.def;
+    assert!(merit(&improved) < merit(&paper), "improved {} vs paper {}", merit(&improved), merit(&paper));
+}
+
+// ---------------------------------------------------------------------------------
+// Error-bounded modes
+
+#[test]
+fn error_bounded_modes_meet_the_bound_on_corpus_excerpts() {
+    let Some(c) = corpus() else { return };
+    for f in corpus_files(&c) {
+        let m = excerpt(load(&c, &f), 240);
+        for goal in [Goal::MaxDefCm(1.0), Goal::MaxErrorCm(0.5)] {
+            let out = match encode(&m, &EncodeOptions::search(goal)) {
+                Ok(o) => o,
+                Err(e) => panic!("{f} {goal:?}: {e}"),
+            };
+            check_round_trip(&m, &out);
+            let (def, max) = errors(&out);
+            match goal {
+                Goal::MaxDefCm(x) => assert!(def <= x, "{f}: DEF {def} > {x}"),
+                Goal::MaxErrorCm(x) => assert!(max <= x, "{f}: max error {max} > {x}"),
+                _ => unreachable!(),
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// The search
+
+/// Exhaustive search done the plain way: encode every candidate from scratch with
+/// fixed parameters, decode nothing shared, and take the minimum of the goal's key.
+fn naive_exhaustive(m: &Motion, settings: &Settings, goal: Goal, ks: &[f64]) -> (u16, u16, f64, u64) {
+    let n = m.frame_count();
+    let coded = encode(m, &with(settings.clone(), EncodeOptions::fixed(0, 1, ks[0]))).unwrap().stats.coded_dofs;
+    let raw = 4.0 * n as f64 * m.dof_count() as f64;
+    let mut best: Option<((f64, u64, f64, u16, u16, usize), (u16, u16, f64, u64))> = None;
+    for (ki, &k) in ks.iter().enumerate() {
+        for nd in 1..=((n - 1).clamp(1, 65535) as u16) {
+            for f in 0..=coded as u16 {
+                let e = encode(m, &with(settings.clone(), EncodeOptions::fixed(f, nd, k))).unwrap();
+                let size = e.bytes.len() as u64;
+                let (def, max) = errors(&e);
+                let key = match goal {
+                    Goal::MinMerit { max_ratio } if size as f64 <= max_ratio * raw => (size as f64 * e.report.def, 0, 0.0, f, nd, ki),
+                    Goal::MaxDefCm(x) if def <= x => (size as f64, 0, def, f, nd, ki),
+                    Goal::MaxErrorCm(x) if max <= x => (size as f64, 0, max, f, nd, ki),
+                    _ => continue,
+                };
+                let key = (key.0, size, key.2, key.3, key.4, key.5);
+                if best.as_ref().map_or(true, |b| key.partial_cmp(&b.0) == Some(std::cmp::Ordering::Less)) {
+                    best = Some((key, (f, nd, k, size)));
+                }
+            }
+        }
+    }
+    best.expect("a feasible candidate").1
+}
+
+fn search(m: &Motion, settings: &Settings, goal: Goal, k: Option<f64>, mode: SearchMode) -> (Encoded, f64) {
+    let t = Instant::now();
+    let o = EncodeOptions { settings: settings.clone(), goal: Some(goal), fdf: None, segment_frames: None, k, search: mode };
+    let e = encode(m, &o).unwrap_or_else(|e| panic!("{goal:?} {mode:?}: {e}"));
+    (e, t.elapsed().as_secs_f64())
+}
+
+fn outcome(e: &Encoded) -> (u16, u16, f64, u64) {
+    (e.params.fdf, e.params.segment_frames, e.params.k, e.bytes.len() as u64)
+}
+
+/// The figure-of-merit goal and two error bounds a little looser than what its optimum
+/// reaches (so both are feasible at the given `K` and the smallest such file is not
+/// trivially the smallest file).
+fn goals_for(m: &Motion, settings: &Settings, k: Option<f64>) -> Vec<Goal> {
+    let merit = Goal::MinMerit { max_ratio: 1.0 };
+    let (e, _) = search(m, settings, merit, k, SearchMode::Pruned);
+    let (def, max) = errors(&e);
+    vec![merit, Goal::MaxDefCm(1.1 * def), Goal::MaxErrorCm(1.1 * max)]
+}
+
+/// The pruned search and the exhaustive search (every candidate measured) agree.
+fn check_against_exhaustive(name: &str, m: &Motion, settings: &Settings, goals: &[Goal], k: Option<f64>) {
+    for &goal in goals {
+        let (fast, tf) = search(m, settings, goal, k, SearchMode::Pruned);
+        let (full, te) = search(m, settings, goal, k, SearchMode::Exhaustive);
+        let (sf, se) = (fast.stats.search.clone().unwrap(), full.stats.search.clone().unwrap());
+        eprintln!(
+            "{name} {goal:?}: F={} n_d={} K={} {} bytes; pruned {:.2}s ({} of {} measured), exhaustive {:.2}s: {:.1}x",
+            sf.fdf,
+            sf.segment_frames,
+            sf.k,
+            sf.size,
+            tf,
+            sf.measured,
+            sf.candidates,
+            te,
+            te / tf
+        );
+        assert_eq!(outcome(&fast), outcome(&full), "{name} {goal:?}: pruned and exhaustive searches disagree");
+        assert_eq!(fast.bytes, full.bytes);
+        assert_eq!(sf.def, se.def);
+        check_round_trip(m, &fast);
+        // What the search measured is what the file decodes to.
+        let (def, max) = errors(&fast);
+        match goal {
+            Goal::MinMerit { .. } => assert_eq!(sf.def, fast.report.def, "{name}: the search's DEF is the file's"),
+            _ => {
+                assert_eq!(sf.def, def, "{name}: the search's DEF is the file's");
+                assert_eq!(sf.max_error, max, "{name}: the search's max error is the file's");
+            }
+        }
+    }
+}
+
+#[test]
+fn search_equals_exhaustive_search_on_the_demo() {
+    let m = sibap::demo::walk_frames(150);
+    let mut goals = goals_for(&m, &Settings::improved(), Some(0.1));
+    goals.push(Goal::MinMerit { max_ratio: 0.3 });
+    check_against_exhaustive("demo[150]", &m, &Settings::improved(), &goals, Some(0.1));
+    // The K ladder of the error-bounded modes.
+    let m = sibap::demo::walk_frames(80);
+    check_against_exhaustive("demo[80] ladder", &m, &Settings::improved(), &[Goal::MaxDefCm(0.8)], None);
+}
+
+#[test]
+fn search_equals_exhaustive_search_on_corpus_excerpts() {
+    let Some(c) = corpus() else { return };
+    for (file, frames) in [("amc/35_01.amc", 120), ("amc/backflip.amc", 120), ("bvh/Swagger.bvh", 120), ("bap/bye.bap", 171)] {
+        let m = excerpt(load(&c, file), frames);
+        let goals = goals_for(&m, &Settings::improved(), Some(0.1));
+        check_against_exhaustive(&format!("{file}[{frames}]"), &m, &Settings::improved(), &goals, Some(0.1));
+    }
+    let walk = excerpt(load(&c, "amc/35_01.amc"), 120);
+    check_against_exhaustive("35_01[120] paper", &walk, &open(Settings::paper()), &[Goal::MinMerit { max_ratio: 0.85 }], Some(0.1));
+}
+
+#[test]
+fn search_equals_plain_exhaustive_search_and_is_10x_faster() {
+    let mut clips = vec![("demo[60]".to_string(), sibap::demo::walk_frames(60))];
+    if let Some(c) = corpus() {
+        clips.push(("35_01[60]".into(), excerpt(load(&c, "amc/35_01.amc"), 60)));
+    }
+    for (name, m) in &clips {
+        let goals = goals_for(m, &Settings::improved(), Some(0.1));
+        for goal in [goals[0], goals[1]] {
+            let t = Instant::now();
+            let plain = naive_exhaustive(m, &Settings::improved(), goal, &[0.1]);
+            let tp = t.elapsed().as_secs_f64();
+            let (fast, tf) = search(m, &Settings::improved(), goal, Some(0.1), SearchMode::Pruned);
+            eprintln!("{name} {goal:?}: plain exhaustive {tp:.2}s, pruned {tf:.3}s: {:.0}x", tp / tf);
+            assert_eq!(outcome(&fast), plain, "{name} {goal:?}");
+            assert!(tp >= 10.0 * tf, "{name} {goal:?}: the search is only {:.1}x faster than plain exhaustive search", tp / tf);
+        }
+    }
+}
+
+#[test]
+fn n_d_is_searched_beyond_the_papers_range() {
+    // The optimum may sit beyond 120 frames per segment: the search must reach it.
+    let m = sibap::demo::walk();
+    let out = encode(&m, &EncodeOptions { k: Some(0.1), ..EncodeOptions::search(Goal::MinMerit { max_ratio: 1.0 }) }).unwrap();
+    assert!(out.params.segment_frames > 120, "{:?}", out.params);
+    let s = out.stats.search.unwrap();
+    assert_eq!(s.candidates, (out.stats.coded_dofs + 1) * (m.frame_count() - 1));
+}
+
+#[test]
+fn encoding_is_deterministic_across_runs_and_thread_counts() {
+    let m = sibap::demo::walk_frames(200);
+    let opts = [EncodeOptions::search(Goal::MinMerit { max_ratio: 1.0 }), EncodeOptions::search(Goal::MaxErrorCm(0.3)), EncodeOptions::fixed(12, 70, 0.1)];
+    for o in &opts {
+        let a = encode(&m, o).unwrap().bytes;
+        let b = encode(&m, o).unwrap().bytes;
+        assert_eq!(a, b, "two runs differ");
+        #[cfg(feature = "parallel")]
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let c = pool.install(|| encode(&m, o).unwrap().bytes);
+            assert_eq!(a, c, "{threads} threads differ");
+        }
+    }
+}
+
+#[test]
+fn paper_settings_use_the_papers_criterion() {
+    let m = sibap::demo::walk();
+    // K = 0.1, levels 1..5: thresholds 0.1..0.5 of a column's spread; more K, more zeros.
+    let z = |k: f64| encode(&m, &with(Settings::paper(), EncodeOptions::fixed(0, 60, k))).unwrap().stats.zero_share;
+    assert!(z(0.0) < z(0.1) && z(0.1) < z(0.3));
+    let out = encode(&m, &with(open(Settings::paper()), EncodeOptions::fixed(41, 60, 0.1))).unwrap();
+    assert_eq!(out.settings.variant, Variant::Paper);
+    check_round_trip(&m, &out);
+}
+
+// ---------------------------------------------------------------------------------
+// The command line
+
+#[cfg(feature = "cli")]
+fn sibap() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sibap"))
+}
+
+#[test]
+#[cfg(feature = "cli")]
+fn cli_demo_runs_without_input() {
+    let out = sibap().args(["demo", "--fdf", "10", "--nd", "120"]).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for word in ["F = 10", "n_d = 120", "bytes", "ratio", "DEF", "max error", "cm", "bit-identical"] {
+        assert!(text.contains(word), "missing `{word}` in:\n{text}");
+    }
+}
+
+#[test]
+#[cfg(feature = "cli")]
+fn cli_encode_reports_the_size_on_disk_and_refuses_to_overwrite() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_file = dir.path().join("demo.sib");
+    let run = |args: &[&str]| sibap().args(args).output().unwrap();
+    let o = run(&["demo", "--fdf", "6", "--nd", "90", "-o", out_file.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let size = std::fs::metadata(&out_file).unwrap().len();
+    assert!(text.contains(&format!("size      {size} bytes")), "{text}");
+    // Refuses to overwrite, with one line saying how to fix it.
+    let o = run(&["demo", "--fdf", "6", "--nd", "90", "-o", out_file.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("--force"), "{err}");
+    let o = run(&["demo", "--fdf", "6", "--nd", "90", "--force", "-o", out_file.to_str().unwrap()]);
+    assert!(o.status.success());
+    // A missing input is one line too.
+    let o = run(&["encode", "/nonexistent/x.amc", "-o", dir.path().join("x.sib").to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert_eq!(String::from_utf8_lossy(&o.stderr).trim().lines().count(), 1);
+}
+
+#[test]
+#[cfg(feature = "cli")]
+fn cli_encodes_a_directory() {
+    let Some(c) = corpus() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = sibap().args(["encode", c.join("bap").to_str().unwrap(), "-o", out.to_str().unwrap(), "--fdf", "2", "--nd", "20"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("| motion |") && table.contains("bye.bap") && table.contains("**total**"), "{table}");
+    let written = std::fs::read_dir(&out).unwrap().count();
+    assert_eq!(written, std::fs::read_dir(c.join("bap")).unwrap().count());
+    // Every output decodes.
+    for e in std::fs::read_dir(&out).unwrap() {
+        let bytes = std::fs::read(e.unwrap().path()).unwrap();
+        container::decode(&bytes, Default::default()).unwrap();
+    }
+    // A second run without --force refuses.
+    let o = sibap().args(["encode", c.join("bap").to_str().unwrap(), "-o", out.to_str().unwrap(), "--fdf", "2", "--nd", "20"]).output().unwrap();
+    assert!(!o.status.success());
+}
+
+#[test]
+#[cfg(feature = "cli")]
+fn cli_encode_json_matches_the_file() {
+    let Some(c) = corpus() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("walk.sib");
+    let o = sibap()
+        .args(["encode", c.join("amc/35_01.amc").to_str().unwrap(), "-o", out.to_str().unwrap(), "--fdf", "20", "--nd", "100", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["bytes"].as_u64().unwrap(), std::fs::metadata(&out).unwrap().len());
+    assert_eq!(v["unit"], "cm");
+    assert_eq!(v["raw_bytes"].as_u64().unwrap(), 4 * 358 * 62);
+}
+
+#[test]
+#[ignore]
+fn debug_clap() {
+    let c = corpus().unwrap();
+    let m = load(&c, "bap/clap.bap");
+    let md = m.dof_count();
+    let n = m.frame_count();
+    eprintln!("{} frames, {} dofs", n, md);
+    for (name, s) in [("closed", Settings::paper()), ("closed+refit", Settings { refits: 2, ..Settings::paper() }), ("open", open(Settings::paper())), ("imp closed", Settings::improved()), ("imp open", open(Settings::improved()))] {
+        let e = encode(&m, &with(s, EncodeOptions::fixed(41, 60, 0.1))).unwrap();
+        let per: Vec<f64> = (0..md).map(|col| (0..n).map(|i| (m.values[i * md + col] as f64 - e.decoded_motion[i * md + col] as f64).abs()).sum::<f64>() / n as f64).collect();
+        eprintln!("{name}: coded {} F {} def {:.4} zeros {:.3} per-col {:?}", e.stats.coded_dofs, e.params.fdf, e.report.def, e.stats.zero_share, per[40..].iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>());
+    }
+    let a = encode(&m, &with(Settings::paper(), EncodeOptions::fixed(41, 60, 0.1))).unwrap();
+    let b = encode(&m, &with(open(Settings::paper()), EncodeOptions::fixed(41, 60, 0.1))).unwrap();
+    let src = a.file.header.column_order[41] as usize;
+    let col = m.bap_ids.as_ref().unwrap().iter().position(|&id| id as usize == src + 1).unwrap();
+    eprintln!("col {col} {}", m.dof_names[col]);
+    for i in 0..n { eprintln!("{i}: x {:.4} closed {:.4} open {:.4}", m.values[i * md + col], a.decoded_motion[i * md + col], b.decoded_motion[i * md + col]); }
+    eprintln!("table {:?}", &a.file.segments[0].table);
+}
+
+#[test]
+#[ignore]
+fn sweep_closed_vs_open() {
+    let c = corpus().unwrap();
+    let mut clips = vec![("demo".to_string(), sibap::demo::walk())];
+    for f in corpus_files(&c) {
+        clips.push((f.clone(), load(&c, &f)));
+    }
+    let mut fails = 0;
+    let mut total = 0;
+    for (name, m) in &clips {
+        for (variant, settings) in [("paper", Settings::paper()), ("improved", Settings::improved())] {
+            for f in [0u16, 10, 20, 41, 60] {
+                for nd in [30u16, 60, 120, 240] {
+                    for k in [0.0, 0.1, 0.3] {
+                        let closed = encode(m, &with(settings.clone(), EncodeOptions::fixed(f, nd, k))).unwrap();
+                        let opn = encode(m, &with(open(settings.clone()), EncodeOptions::fixed(f, nd, k))).unwrap();
+                        total += 1;
+                        if closed.report.def > opn.report.def {
+                            fails += 1;
+                            eprintln!("FAIL {name} {variant} F={f} nd={nd} K={k}: {} > {}", closed.report.def, opn.report.def);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{fails} of {total}");
 }

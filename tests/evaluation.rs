@@ -112,7 +112,8 @@ fn compare_on_the_demo_motion_gives_sane_numbers() {
     assert_eq!(c.unit, "cm");
     let raw = c.get(CodecKind::Raw).unwrap();
     assert_eq!(raw.bytes, c.raw_bytes);
-    assert!(c.get(CodecKind::Zstd).is_some(), "zstd row (default features)");
+    #[cfg(feature = "cli")]
+    assert!(c.get(CodecKind::Zstd).is_some(), "zstd row (with the cli feature)");
     for v in SibVariant::ALL {
         for kind in [CodecKind::Sib(v), CodecKind::Baseline(v)] {
             let r = c.get(kind).unwrap_or_else(|| panic!("{kind:?} missing"));
@@ -196,27 +197,34 @@ fn downsample_keeps_every_kth_frame() {
     assert_eq!(d.frame_rate.fps(), 30.0);
 }
 
+/// `sibap compare` end to end on a short demo (90 frames): tables, CSV, both SVGs.
+#[cfg(feature = "cli")]
 #[test]
-#[ignore]
-fn scratch_probe() {
-    let motion = sibap::demo::walk_frames(120);
-    let reference = sibap::metrics::Reference::new(&motion).unwrap();
-    let (n, m) = (motion.frame_count(), motion.dof_count());
-    let mut g = 0.05f32;
-    while g < 0.5 {
-        let e = sibap::baseline::encode(&motion.values, n, m, &sibap::baseline::BaselineParams::uniform(g, m));
-        println!("step {g:.4} bytes {} def {:.4}", e.bytes.len(), reference.measure(&e.reconstruction).def);
-        g *= 1.03;
+fn compare_command_writes_its_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sibap"))
+        .args(["compare", "--demo", "--downsample", "4", "--no-timing", "--rd-targets", "2", "--surface-fdf", "0:20:20", "--surface-nd", "10:20:10"])
+        .arg("--csv")
+        .arg(p("c.csv"))
+        .arg("--plot")
+        .arg(p("rd.svg"))
+        .arg("--surface")
+        .arg(p("s.svg"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("| demo-walk |"), "{stdout}");
+    let csv = std::fs::read_to_string(p("c.csv")).unwrap();
+    assert!(csv.starts_with(CSV_HEADER));
+    assert_eq!(csv.lines().count(), 1 + 2 + 2 * SibVariant::ALL.len());
+    for svg in ["rd.svg", "s.svg"] {
+        let s = std::fs::read_to_string(p(svg)).unwrap();
+        assert!(s.starts_with("<svg") && s.contains("</svg>"), "{svg}");
     }
-    let b = baseline_at_def(&motion, &reference, 3.0);
-    println!("chosen {} {} {}", b.global_step, b.encoded.bytes.len(), b.report.def);
-}
-
-#[test]
-#[ignore]
-fn scratch_demo() {
-    let motion = sibap::demo::walk_frames(240);
-    let c = compare_motion(&motion, &CompareOptions { timing: Some(std::time::Duration::from_millis(50)), ..CompareOptions::default() }).unwrap();
-    println!("{}", markdown_table(&[c.clone()]));
-    println!("{}", markdown_summary(&[c]));
+    // Outputs are never replaced without --force.
+    let again = std::process::Command::new(env!("CARGO_BIN_EXE_sibap")).args(["compare", "--demo", "--csv"]).arg(p("c.csv")).output().unwrap();
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
 }

@@ -174,15 +174,61 @@ fn replay_one(target: &str, name: &str) {
     check(target, f, &root().join("fuzz/regressions").join(target).join(name)).unwrap();
 }
 
-/// `:units\rlength 5.45\n:root`: `asf::write` prints `length` as the shortest f32
-/// text of `2.54 / cm_per_unit` (`5.4500003`), and reading that back gives a
-/// `cm_per_unit` one ulp lower (0.46605504 -> 0.466055). Fix (src/motion/asf.rs,
-/// `write`): print the length with full f64 precision (`push_f64(2.54 /
-/// f64::from(c))`), which reads back to the same f32.
+// ASF reader (src/motion/asf.rs): numbers are read as f64 and narrowed to f32
+// without a finiteness check, so a finite f64 beyond f32::MAX becomes an infinite
+// offset or axis in an accepted skeleton (the module promises to reject NaN and
+// infinite numbers). `build` narrows the root `position` (line ~221,
+// `p.map(|v| v as f32)`), the root `orientation` (line ~432, after `to_degrees` for
+// radians) and, for `angle rad`, every bone `axis` (line ~329,
+// `f64::from(a).to_degrees() as f32`). Suggested fix: check each narrowed value
+// (`is_finite()`) and return a ParseError on its line, e.g. "a root position out of
+// the f32 range", as `finish_bone` already does for `direction * length`.
+
 #[test]
-#[ignore = "open bug: ASF writer loses the length unit's last ulp (fuzz/README.md, Findings)"]
-fn open_asf_length_unit_round_trip() {
-    replay_one("motion_text", "asf-length-unit-round-trip.asf");
+#[ignore = "open bug: ASF root position overflows f32 to infinity (fuzz/open-bugs.txt)"]
+fn open_asf_root_position_overflows_f32() {
+    replay_one("motion_text", "asf-root-position-overflows-f32.asf");
+}
+
+#[test]
+#[ignore = "open bug: ASF root orientation overflows f32 to infinity (fuzz/open-bugs.txt)"]
+fn open_asf_root_orientation_overflows_f32() {
+    replay_one("motion_text", "asf-root-orientation-overflows-f32.asf");
+}
+
+#[test]
+#[ignore = "open bug: ASF root orientation in radians overflows f32 in degrees (fuzz/open-bugs.txt)"]
+fn open_asf_root_orientation_radians_overflows_f32() {
+    replay_one("motion_text", "asf-root-orientation-radians-overflows-f32.asf");
+}
+
+#[test]
+#[ignore = "open bug: ASF bone axis in radians overflows f32 in degrees (fuzz/open-bugs.txt)"]
+fn open_asf_bone_axis_radians_overflows_f32() {
+    replay_one("motion_text", "asf-bone-axis-radians-overflows-f32.asf");
+}
+
+// BAP reader (src/motion/bap.rs, `parse`, line ~173): `current[i] = (v /
+// scale_of(id, version)) as f32` with `v` a finite f64, so `1e300` becomes +inf in
+// an accepted motion. Suggested fix: reject a value whose scaled f32 is not finite
+// ("a value for BAP {id} out of range").
+#[test]
+#[ignore = "open bug: BAP value overflows f32 to infinity (fuzz/open-bugs.txt)"]
+fn open_bap_value_overflows_f32() {
+    replay_one("motion_text", "bap-value-overflows-f32.bap");
+}
+
+// Encoder (src/codec/mod.rs, `encode`): with a search goal and a one-frame motion
+// the search is skipped (`Some(goal) if prep.n > 1`) and the file is built with the
+// default parameters without checking the goal, so `Goal::MinMerit { max_ratio }`
+// returns a 61-byte file for a 4-byte motion with max_ratio 0.05 instead of
+// `EncodeError::Infeasible` (for n >= 2 an over-budget goal is infeasible).
+// Suggested fix: for n == 1 check the one possible file against the goal (size <=
+// max_ratio * 4mn; DEF and error are 0) and return Infeasible when it fails.
+#[test]
+#[ignore = "open bug: encoder ignores the MinMerit size budget for one-frame motions (fuzz/open-bugs.txt)"]
+fn open_encode_one_frame_min_merit_budget_ignored() {
+    replay_one("encode", "one-frame-min-merit-budget-ignored.bin");
 }
 
 // ---------------------------------------------------------------------------------
@@ -296,4 +342,5 @@ mod seeds {
         out
     }
 }
+
 

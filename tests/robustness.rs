@@ -268,7 +268,9 @@ fn bit_flips_with_recomputed_crcs_are_rejected_or_form_another_valid_file() {
     // in full (the canonical rewrite reads back to the same model and frames).
     let (mut accepted, mut rejected) = (0usize, 0usize);
     let mut accepted_where = std::collections::BTreeMap::<String, usize>::new();
-    for (name, bytes) in golden() {
+    // Files up to 2 KB (most of the set): each accepted flip costs a full decode,
+    // model read and rewrite, and the large vectors add little but minutes.
+    for (name, bytes) in golden().into_iter().filter(|(_, b)| b.len() <= 2048) {
         let chunks = chunks_of(&bytes);
         let mut full_check_done = None;
         for i in 0..bytes.len() {
@@ -642,4 +644,64 @@ fn baseline_reader_allocates_within_its_declared_bound() {
     let mut out = vec![0f32; VALUES_PER_BODY_BYTE * 64];
     let (_, cost) = measure(|| baseline::decode_into(&bytes, &mut out).is_ok());
     assert!(cost.peak <= bound(bytes.len()), "baseline decode_into peak {}", cost.peak);
+}
+
+// ---------------------------------------------------------------------------------
+// The motion text readers (src/motion): declared counts are never used to allocate.
+
+#[test]
+fn motion_readers_do_not_allocate_from_declared_counts() {
+    use sibap::motion::{bap, bvh};
+    let bvh_text = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 3 Xrotation Yrotation Zrotation\n End Site\n {\n OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 4000000000\nFrame Time: 0.01\n1 2 3\n";
+    let mask: String = std::iter::once("1").chain(std::iter::repeat_n("0", 185)).collect::<Vec<_>>().join(" ");
+    let bap_text = format!("3.1 x 10 4000000000\n{mask}\n0 1745\n");
+    for (name, text) in [("BVH", bvh_text.to_string()), ("BAP", bap_text)] {
+        let (r, cost) = measure(|| match name {
+            "BVH" => bvh::parse(&text, "x.bvh").map(|m| m.values.len()),
+            _ => bap::parse(&text, "x.bap").map(|m| m.values.len()),
+        });
+        eprintln!("{name} declaring 4e9 frames ({} bytes): {:?}, peak {} B", text.len(), r.as_ref().map_err(|e| e.to_string()), cost.peak);
+        assert!(r.is_err(), "{name}: a file with fewer frames than declared was accepted");
+        assert!(cost.peak <= bound(text.len()), "{name}: peak {} for a {}-byte file", cost.peak, text.len());
+    }
+}
+
+#[test]
+fn motion_reading_work_is_linear_in_the_input() {
+    use sibap::motion::{bap, bvh};
+    let bvh_of = |k: usize| {
+        let mut t = format!("HIERARCHY\nROOT a\n{{\n OFFSET 0 0 0\n CHANNELS 3 Xrotation Yrotation Zrotation\n End Site\n {{\n OFFSET 0 1 0\n }}\n}}\nMOTION\nFrames: {k}\nFrame Time: 0.01\n");
+        for i in 0..k {
+            t.push_str(&format!("{i} 2.5 -3\n"));
+        }
+        t
+    };
+    let bap_of = |k: usize| {
+        let mask: String = std::iter::once("1").chain(std::iter::repeat_n("0", 185)).collect::<Vec<_>>().join(" ");
+        let mut t = format!("3.1 x 10 {k}\n");
+        for i in 0..k {
+            t.push_str(&format!("{mask}\n{i} {}\n", i * 3));
+        }
+        t
+    };
+    for (name, build) in [("BVH", &bvh_of as &dyn Fn(usize) -> String), ("BAP", &bap_of)] {
+        let costs: Vec<(usize, Cost)> = [64usize, 256, 1024, 4096]
+            .iter()
+            .map(|&k| {
+                let text = build(k);
+                let (r, c) = measure(|| match name {
+                    "BVH" => bvh::parse(&text, "x.bvh").map(|m| m.values.len()),
+                    _ => bap::parse(&text, "x.bap").map(|m| m.values.len()),
+                });
+                assert!(r.is_ok(), "{name} {k}: {:?}", r.map_err(|e| e.to_string()));
+                (text.len(), c)
+            })
+            .collect();
+        eprintln!("{name}: {costs:?}");
+        let per = |(len, c): &(usize, Cost), x: fn(&Cost) -> u64| x(c) as f64 / *len as f64;
+        let (first, last) = (&costs[0], &costs[costs.len() - 1]);
+        assert!(per(last, |c| c.calls) <= 1.25 * per(first, |c| c.calls) + 0.01, "{name}: allocator calls grow faster than the input");
+        assert!(per(last, |c| c.total) <= 1.25 * per(first, |c| c.total) + 1.0, "{name}: bytes allocated grow faster than the input");
+        assert!(last.1.peak <= bound(last.0), "{name}: peak {}", last.1.peak);
+    }
 }

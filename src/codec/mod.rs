@@ -108,7 +108,8 @@ pub const DEFAULT_MAX_RATIO: f64 = 1.0;
 /// What the parameter search optimises.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub enum Goal {
-    /// Minimise `T * DEF` (eq. 10) subject to `T <= f * 4mn` (eq. 7).
+    /// Minimise `T * DEF` (eq. 10) subject to `T <= f * 4mn` (eq. 7); `f = inf`: no
+    /// budget.
     MinMerit { max_ratio: f64 },
     /// The smallest file with DEF (eqs. 8-9) at most this many centimetres (file units
     /// when the skeleton's scale is unknown; value units without a skeleton).
@@ -274,7 +275,7 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
         }
     }
     match opts.goal {
-        Some(Goal::MinMerit { max_ratio }) if !(max_ratio > 0.0 && max_ratio.is_finite()) => {
+        Some(Goal::MinMerit { max_ratio }) if !(max_ratio > 0.0) => {
             return Err(EncodeError::Options(format!("--max-ratio {max_ratio} must be a positive number")))
         }
         Some(Goal::MaxDefCm(x)) | Some(Goal::MaxErrorCm(x)) if !(x >= 0.0 && x.is_finite()) => {

@@ -116,6 +116,51 @@ impl KContext {
     }
 }
 
+/// Index lanes computed in phase 2, kept (least recently used first out) within a
+/// byte budget so that refining and then measuring candidates of one `(K, n_d)`
+/// computes its lane once.
+pub(crate) struct LaneCache {
+    inner: std::sync::Mutex<(Vec<((usize, u16), std::sync::Arc<IndexLane>)>, usize)>,
+    budget: usize,
+}
+
+impl LaneCache {
+    pub fn new(budget: usize) -> LaneCache {
+        LaneCache { inner: std::sync::Mutex::new((Vec::new(), 0)), budget }
+    }
+
+    fn lane_bytes(l: &IndexLane) -> usize {
+        l.codes.iter().map(|c| 2 * c.len()).sum::<usize>() + l.recon.iter().map(|r| 4 * r.len()).sum::<usize>() + l.tables.iter().map(|t| 8 * t.len()).sum::<usize>()
+    }
+
+    pub fn get(&self, s: &Searcher, kcs: &[KContext], k: usize, nd: u16) -> std::sync::Arc<IndexLane> {
+        {
+            let mut g = self.inner.lock().expect("lane cache lock");
+            if let Some(pos) = g.0.iter().position(|e| e.0 == (k, nd)) {
+                let e = g.0.remove(pos);
+                let lane = e.1.clone();
+                g.0.push(e);
+                return lane;
+            }
+        }
+        let lane = std::sync::Arc::new(kcs[k].index_lane(s.prep, s.settings, nd));
+        let bytes = Self::lane_bytes(&lane);
+        let mut g = self.inner.lock().expect("lane cache lock");
+        if !g.0.iter().any(|e| e.0 == (k, nd)) {
+            g.0.push(((k, nd), lane.clone()));
+            g.1 += bytes;
+            while g.1 > self.budget && g.0.len() > 1 {
+                let old = g.0.remove(0);
+                g.1 -= Self::lane_bytes(&old.1);
+            }
+        }
+        lane
+    }
+}
+
+/// Bytes of index lanes phase 2 keeps.
+const LANE_CACHE_BYTES: usize = 256 << 20;
+
 pub(crate) struct Searcher<'a> {
     pub prep: &'a Prepared,
     pub settings: &'a Settings,
@@ -175,7 +220,7 @@ fn phase1(s: &Searcher, kc: &KContext, ki: usize, space: &SearchSpace, mode: Pha
 }
 
 /// Measure the listed rows (grouped by `(K, n_d)` so each index lane is computed once).
-fn measure_rows(s: &Searcher, kcs: &[KContext], rows: &mut [Row], which: &[usize]) -> usize {
+fn measure_rows(s: &Searcher, kcs: &[KContext], cache: &LaneCache, rows: &mut [Row], which: &[usize]) -> usize {
     let mut groups: Vec<(usize, u16, Vec<usize>)> = Vec::new();
     for &r in which {
         if rows[r].exact.is_some() {
@@ -189,7 +234,7 @@ fn measure_rows(s: &Searcher, kcs: &[KContext], rows: &mut [Row], which: &[usize
     }
     let results = par_map(&groups, |(k, nd, members)| {
         let kc = &kcs[*k];
-        let il = kc.index_lane(s.prep, s.settings, *nd);
+        let il = cache.get(s, kcs, *k, *nd);
         members.iter().map(|&r| (r, measure(s, kc, &il, rows[r].f))).collect::<Vec<_>>()
     });
     let mut count = 0;
@@ -201,7 +246,7 @@ fn measure_rows(s: &Searcher, kcs: &[KContext], rows: &mut [Row], which: &[usize
 }
 
 /// Tighten the bounds of the listed rows with the second-order expansion.
-fn refine_rows(s: &Searcher, kcs: &[KContext], rows: &mut [Row], which: &[usize], want_max: bool) {
+fn refine_rows(s: &Searcher, kcs: &[KContext], cache: &LaneCache, rows: &mut [Row], which: &[usize], want_max: bool) {
     let mut groups: Vec<(usize, u16, Vec<usize>)> = Vec::new();
     for &r in which {
         if rows[r].refined || rows[r].exact.is_some() {
@@ -215,7 +260,7 @@ fn refine_rows(s: &Searcher, kcs: &[KContext], rows: &mut [Row], which: &[usize]
     }
     let results = par_map(&groups, |(k, nd, members)| {
         let kc = &kcs[*k];
-        let il = kc.index_lane(s.prep, s.settings, *nd);
+        let il = cache.get(s, kcs, *k, *nd);
         members.iter().map(|&r| (r, s.eval.refine(s.prep, &kc.float, &il, rows[r].f as usize, want_max))).collect::<Vec<_>>()
     });
     for (r, b) in results.into_iter().flatten() {
@@ -294,7 +339,11 @@ pub(crate) fn run(s: &Searcher, space: &SearchSpace, goal: &Goal, mode: SearchMo
         exhaustive_choice(&rows, goal, raw)?
     } else {
         let want_max = matches!(goal, Goal::MaxErrorCm(_));
-        pruned_choice(s, &kcs, &mut rows, goal, raw, &mut measured, &mut |rows: &mut [Row], wanted: &[usize]| bound_rows(s, &kcs, space, rows, wanted, want_max))?
+        let cache = LaneCache::new(LANE_CACHE_BYTES);
+        let nf = space.fdfs.len();
+        pruned_choice(s, &kcs, &cache, nf, &mut rows, goal, raw, &mut measured, &mut |rows: &mut [Row], wanted: &[usize]| {
+            bound_rows(s, &kcs, &cache, space, rows, wanted, want_max)
+        })?
     };
     let r = rows[chosen];
     let (def, max_error) = r.exact.expect("the chosen candidate was measured");
@@ -349,7 +398,7 @@ fn exhaustive_choice(rows: &[Row], goal: &Goal, raw: f64) -> Result<usize, Encod
 /// Branch and bound (see the module documentation).
 /// Compute the bounds of every `F` of the `(K, n_d)` groups of the listed rows
 /// (phase 1 puts the rows of one group next to each other, `F` ascending).
-fn bound_rows(s: &Searcher, kcs: &[KContext], space: &SearchSpace, rows: &mut [Row], wanted: &[usize], want_max: bool) {
+fn bound_rows(s: &Searcher, kcs: &[KContext], cache: &LaneCache, space: &SearchSpace, rows: &mut [Row], wanted: &[usize], want_max: bool) {
     let nf = space.fdfs.len();
     let mut starts: Vec<usize> = wanted.iter().filter(|&&r| !rows[r].bounded).map(|&r| r - r % nf).collect();
     starts.sort_unstable();
@@ -357,7 +406,7 @@ fn bound_rows(s: &Searcher, kcs: &[KContext], space: &SearchSpace, rows: &mut [R
     let results = par_map(&starts, |&start| {
         let (k, nd) = (rows[start].k, rows[start].nd);
         let kc = &kcs[k];
-        let il = kc.index_lane(s.prep, s.settings, nd);
+        let il = cache.get(s, kcs, k, nd);
         s.eval.bounds_for_all_f(s.prep, &kc.float, &il, kc.sweep.as_ref(), want_max)
     });
     for (start, b) in starts.into_iter().zip(results) {
@@ -372,6 +421,8 @@ fn bound_rows(s: &Searcher, kcs: &[KContext], space: &SearchSpace, rows: &mut [R
 fn pruned_choice(
     s: &Searcher,
     kcs: &[KContext],
+    cache: &LaneCache,
+    nf: usize,
     rows: &mut [Row],
     goal: &Goal,
     raw: f64,
@@ -391,26 +442,38 @@ fn pruned_choice(
             let better = |a: &Row, b: &Row| value(a).total_cmp(&value(b)).then(tie(a).cmp(&tie(b))).is_lt();
             // Candidates are pruned when their lower bound exceeds the best measured value
             // or the smallest upper bound seen (both at least the optimum).
+            // The order and the stopping rule use the phase-1 keys (sorted); refined
+            // bounds only prune individual candidates.
+            let key1: Vec<f64> = rows.iter().map(key_lb).collect();
             let mut best: Option<usize> = None;
             let mut ub_bound = f64::INFINITY;
             let mut pos = 0;
             while pos < order.len() {
                 let limit = best.map_or(ub_bound, |b| value(&rows[b]).min(ub_bound));
-                if key_lb(&rows[order[pos]]) > limit {
+                if key1[order[pos]] > limit {
                     break;
                 }
                 let mut batch = Vec::new();
-                while pos < order.len() && batch.len() < BATCH && key_lb(&rows[order[pos]]) <= limit {
+                while pos < order.len() && batch.len() < BATCH && key1[order[pos]] <= limit {
                     batch.push(order[pos]);
                     pos += 1;
                 }
-                refine_rows(s, kcs, rows, &batch, false);
+                // Refine with the batch every other candidate of the same (K, n_d) under
+                // the limit: they share the index lane, and refining is cheap.
+                let mut to_refine = batch.clone();
                 for &r in &batch {
+                    let start = r - r % nf;
+                    to_refine.extend((start..start + nf).filter(|&q| !rows[q].refined && rows[q].size as f64 <= budget && key_lb(&rows[q]) <= limit));
+                }
+                to_refine.sort_unstable();
+                to_refine.dedup();
+                refine_rows(s, kcs, cache, rows, &to_refine, false);
+                for &r in &to_refine {
                     ub_bound = ub_bound.min(rows[r].size as f64 * rows[r].bounds.def_ub);
                 }
                 let limit = best.map_or(ub_bound, |b| value(&rows[b]).min(ub_bound));
                 let survivors: Vec<usize> = batch.into_iter().filter(|&r| key_lb(&rows[r]) <= limit).collect();
-                *measured += measure_rows(s, kcs, rows, &survivors);
+                *measured += measure_rows(s, kcs, cache, rows, &survivors);
                 if std::env::var("SIBAP_DEBUG_BOUNDS").is_ok() {
                     for &r in &survivors {
                         let x = &rows[r];
@@ -474,9 +537,9 @@ fn pruned_choice(
                     }
                 }
                 if !pending.is_empty() {
-                    refine_rows(s, kcs, rows, &pending, want_max);
+                    refine_rows(s, kcs, cache, rows, &pending, want_max);
                     let undecided: Vec<usize> = pending.iter().copied().filter(|&r| lb_of(goal, &rows[r].bounds) <= x && feasible(&rows[r]).is_none()).collect();
-                    *measured += measure_rows(s, kcs, rows, &undecided);
+                    *measured += measure_rows(s, kcs, cache, rows, &undecided);
                     if let Some(&r) = pending.iter().find(|&&r| lb_of(goal, &rows[r].bounds) <= x && feasible(&rows[r]) == Some(true)) {
                         found = Some(rows[r].size);
                         break 'outer;
@@ -493,9 +556,9 @@ fn pruned_choice(
             };
             let same: Vec<usize> = order.iter().copied().filter(|&r| rows[r].size == size).collect();
             bound(rows, &same);
-            refine_rows(s, kcs, rows, &same, want_max);
+            refine_rows(s, kcs, cache, rows, &same, want_max);
             let same: Vec<usize> = same.into_iter().filter(|&r| lb_of(goal, &rows[r].bounds) <= x).collect();
-            *measured += measure_rows(s, kcs, rows, &same);
+            *measured += measure_rows(s, kcs, cache, rows, &same);
             same.into_iter()
                 .filter(|&r| feasible(&rows[r]) == Some(true))
                 .min_by(|&a, &b| {

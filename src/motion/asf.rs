@@ -498,7 +498,8 @@ pub fn write(skel: &Skeleton, name: &str) -> Result<String, WriteError> {
     s.push_str("\n:units\n  mass 1.0\n");
     if let Some(c) = skel.cm_per_unit.filter(|c| c.is_finite() && *c > 0.0) {
         s.push_str("  length ");
-        text::push_f32(&mut s, (2.54 / f64::from(c)) as f32);
+        // Full f64 precision: printing the f32 nearest to 2.54 / c can read back one ulp off.
+        text::push_f64(&mut s, 2.54 / f64::from(c));
         s.push('\n');
     }
     s.push_str(if skel.degrees { "  angle deg\n" } else { "  angle rad\n" });

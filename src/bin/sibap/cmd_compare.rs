@@ -28,6 +28,9 @@ pub struct CompareArgs {
     /// Keep every N-th frame (4 turns the 120 fps CMU captures into the paper's ~30 fps).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub downsample: usize,
+    /// Size budget of the SIB parameter search, as a fraction of raw f32 (eq. 7's f).
+    #[arg(long, value_name = "F", default_value_t = sibap::codec::DEFAULT_MAX_RATIO)]
+    pub max_ratio: f64,
     /// Write one CSV row per codec per clip.
     #[arg(long, value_name = "OUT.csv")]
     pub csv: Option<PathBuf>,
@@ -158,7 +161,14 @@ pub fn compare(a: CompareArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let files = collect_inputs(&a.inputs)?;
-    let opts = CompareOptions { timing: (!a.no_timing).then(|| Duration::from_millis(a.timing_ms.max(1))), ..CompareOptions::default() };
+    if !(a.max_ratio.is_finite() && a.max_ratio > 0.0) {
+        bail!("--max-ratio must be a positive number");
+    }
+    let opts = CompareOptions {
+        timing: (!a.no_timing).then(|| Duration::from_millis(a.timing_ms.max(1))),
+        goal: sibap::codec::Goal::MinMerit { max_ratio: a.max_ratio },
+        ..CompareOptions::default()
+    };
 
     let total = files.len() + usize::from(a.demo);
     let bar = ProgressBar::new(total as u64);

@@ -63,6 +63,11 @@ pub struct CodecArgs {
 }
 
 impl CodecArgs {
+    /// No goal and not both parameters given: the default goal.
+    fn default_goal(&self) -> bool {
+        self.max_ratio.is_none() && self.max_def_cm.is_none() && self.max_error_cm.is_none() && !(self.fdf.is_some() && self.nd.is_some())
+    }
+
     fn options(&self) -> anyhow::Result<EncodeOptions> {
         let mut settings = if self.paper { Settings::paper() } else { Settings::improved() };
         if self.open_loop {
@@ -262,9 +267,23 @@ fn load(path: &Path, asf: Option<&Path>, fps: Option<FrameRate>) -> anyhow::Resu
     motion::load(path, asf, fps).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
+/// Encode; the default goal (eq. 7 with f = 1) falls back to no size budget for clips
+/// so short that the header alone outweighs their raw size.
+fn encode_motion(m: &Motion, opts: &EncodeOptions, default_goal: bool) -> anyhow::Result<Encoded> {
+    match codec::encode(m, opts) {
+        Err(codec::EncodeError::Infeasible(why)) if default_goal && matches!(opts.goal, Some(Goal::MinMerit { .. })) => {
+            eprintln!("sibap: {}: {why}; searching without a size budget instead", m.name);
+            let mut o = opts.clone();
+            o.goal = Some(Goal::MinMerit { max_ratio: f64::INFINITY });
+            codec::encode(m, &o).map_err(|e| anyhow::anyhow!("{e}"))
+        }
+        r => r.map_err(|e| anyhow::anyhow!("{e}")),
+    }
+}
+
 /// Encode, write atomically (refusing to replace unless `force`) and check the bytes.
-fn encode_one(m: &Motion, opts: &EncodeOptions, out: &Path, force: bool) -> anyhow::Result<Encoded> {
-    let e = codec::encode(m, opts).map_err(|e| anyhow::anyhow!("{e}"))?;
+fn encode_one(m: &Motion, opts: &EncodeOptions, default_goal: bool, out: &Path, force: bool) -> anyhow::Result<Encoded> {
+    let e = encode_motion(m, opts, default_goal)?;
     motion::write_atomic(out, &e.bytes, force).map_err(|e| anyhow::anyhow!("{e} (pass --force to replace it)"))?;
     Ok(e)
 }
@@ -288,7 +307,7 @@ pub fn encode(a: EncodeArgs) -> anyhow::Result<ExitCode> {
         bail!("{}: already exists; refusing to overwrite it (pass --force to replace it)", a.output.display());
     }
     let m = load(&a.input, a.asf.as_deref(), a.fps)?;
-    let e = encode_one(&m, &opts, &a.output, a.force)?;
+    let e = encode_one(&m, &opts, a.codec.default_goal(), &a.output, a.force)?;
     let name = a.input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let r = report_of(&name, &m, &e, Some(&a.output));
     if a.json {
@@ -326,7 +345,7 @@ fn encode_dir(a: &EncodeArgs, opts: &EncodeOptions) -> anyhow::Result<ExitCode> 
     for (f, out) in files.iter().zip(&outs) {
         let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         bar.set_message(name.clone());
-        let result = load(f, a.asf.as_deref(), a.fps).and_then(|m| encode_one(&m, opts, out, a.force).map(|e| (m, e)));
+        let result = load(f, a.asf.as_deref(), a.fps).and_then(|m| encode_one(&m, opts, a.codec.default_goal(), out, a.force).map(|e| (m, e)));
         match result {
             Ok((m, e)) => {
                 let r = report_of(&name, &m, &e, Some(out));
@@ -398,7 +417,7 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<ExitCode> {
     }
     let start = Instant::now();
     let m = sibap::demo::walk();
-    let e = codec::encode(&m, &opts).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let e = encode_motion(&m, &opts, a.codec.default_goal())?;
     // Decode the bytes with the reference decoder and measure what it outputs.
     let d = container::decode(&e.bytes, Default::default()).map_err(|err| anyhow::anyhow!("the demo file does not decode: {err}"))?;
     if d.frames.len() != e.decoded.len() || d.frames.iter().zip(&e.decoded).any(|(x, y)| x.to_bits() != y.to_bits()) {
