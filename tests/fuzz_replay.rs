@@ -185,25 +185,21 @@ fn replay_one(target: &str, name: &str) {
 // the f32 range", as `finish_bone` already does for `direction * length`.
 
 #[test]
-#[ignore = "open bug: ASF root position overflows f32 to infinity (fuzz/open-bugs.txt)"]
 fn open_asf_root_position_overflows_f32() {
     replay_one("motion_text", "asf-root-position-overflows-f32.asf");
 }
 
 #[test]
-#[ignore = "open bug: ASF root orientation overflows f32 to infinity (fuzz/open-bugs.txt)"]
 fn open_asf_root_orientation_overflows_f32() {
     replay_one("motion_text", "asf-root-orientation-overflows-f32.asf");
 }
 
 #[test]
-#[ignore = "open bug: ASF root orientation in radians overflows f32 in degrees (fuzz/open-bugs.txt)"]
 fn open_asf_root_orientation_radians_overflows_f32() {
     replay_one("motion_text", "asf-root-orientation-radians-overflows-f32.asf");
 }
 
 #[test]
-#[ignore = "open bug: ASF bone axis in radians overflows f32 in degrees (fuzz/open-bugs.txt)"]
 fn open_asf_bone_axis_radians_overflows_f32() {
     replay_one("motion_text", "asf-bone-axis-radians-overflows-f32.asf");
 }
@@ -213,7 +209,6 @@ fn open_asf_bone_axis_radians_overflows_f32() {
 // an accepted motion. Suggested fix: reject a value whose scaled f32 is not finite
 // ("a value for BAP {id} out of range").
 #[test]
-#[ignore = "open bug: BAP value overflows f32 to infinity (fuzz/open-bugs.txt)"]
 fn open_bap_value_overflows_f32() {
     replay_one("motion_text", "bap-value-overflows-f32.bap");
 }
@@ -344,3 +339,18 @@ mod seeds {
 }
 
 
+
+#[test]
+fn zz_debug_tmp() {
+    for e in std::fs::read_dir("fuzz/artifacts/encode").unwrap() {
+        let p = e.unwrap().path();
+        if !p.file_name().unwrap().to_string_lossy().starts_with("crash-") { continue }
+        let data = std::fs::read(&p).unwrap();
+        let mut u = arbitrary::Unstructured::new(&data);
+        let m = sibap::fuzzing::arbitrary_motion(&mut u).unwrap();
+        let o = sibap::fuzzing::arbitrary_encode_options(&mut u, m.frame_count().max(1), m.dof_count()).unwrap();
+        let r = std::panic::catch_unwind(|| sibap::fuzzing::encode(&data)).err().map(|p| p.downcast_ref::<String>().cloned().unwrap_or_default());
+        let msg = r.unwrap_or_default();
+        eprintln!("{}: frames {} dofs {} goal {:?} => {}", p.display(), m.frame_count(), m.dof_count(), o.goal, &msg[msg.len().saturating_sub(60)..]);
+    }
+}

@@ -219,6 +219,9 @@ pub fn parse(text: &str, file: &str) -> Result<Asf, ParseError> {
                 "position" => {
                     let p = three_f64(&t, file, ln, "a root position")?;
                     root_position = p.map(|v| v as f32);
+                    if !root_position.iter().all(|v| v.is_finite()) {
+                        return Err(err(ln, "the root position does not fit in f32 (values must be below 3.4e38)".to_string()));
+                    }
                 }
                 "orientation" => root_orientation = three_f64(&t, file, ln, "a root orientation angle")?,
                 _ => return Err(err(ln, format!("expected `order`, `axis`, `position` or `orientation` in :root, found `{}`", clip(first)))),
@@ -327,6 +330,9 @@ fn finish_bone(b: BoneBlock, file: &str, end_line: usize, degrees: bool) -> Resu
         return Err(err(format!("bone `{name}`: direction * length is not finite")));
     }
     let axis = if degrees { b.axis } else { b.axis.map(|a| f64::from(a).to_degrees() as f32) };
+    if !axis.iter().all(|v| v.is_finite()) {
+        return Err(err(format!("bone `{name}`: the axis angles do not fit in f32 degrees")));
+    }
     if !b.limits.is_empty() && b.limits.len() != 2 * b.dofs.len() {
         return Err(ParseError::new(
             file,
@@ -423,6 +429,9 @@ fn build(
             .collect()
     };
     let orientation = if degrees { root_orientation } else { root_orientation.map(f64::to_degrees) };
+    if !orientation.iter().all(|&a| (a as f32).is_finite()) {
+        return Err(ParseError::new(file, 0, "the root orientation does not fit in f32 degrees"));
+    }
     let mut joints = Vec::with_capacity(order.len());
     let mut limits = Vec::with_capacity(order.len());
     joints.push(Joint {

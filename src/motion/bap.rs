@@ -171,6 +171,9 @@ pub fn parse(text: &str, file: &str) -> Result<Motion, ParseError> {
             let id = (i + 1) as u16;
             let v = text::expect_f64(tok, file, vl, &format!("a value for BAP {id}"))?;
             current[i] = (v / scale_of(id, version)) as f32;
+            if !current[i].is_finite() {
+                return Err(err(vl, format!("the value for BAP {id} does not fit in f32")));
+            }
             ever_set[i] = true;
             given += 1;
         }
