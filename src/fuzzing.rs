@@ -9,12 +9,17 @@
 //!
 //! | target | property |
 //! |---|---|
-//! | [`decode`] | no panic on any bytes; an accepted file has `n * M` finite values within the limits; `decode_into`, `read_header` and recovery mode agree with it |
+//! | [`decode`] | no panic on any bytes; an accepted file has `n * M` finite values within the limits; `decode_into`, `read_header`, recovery mode and the validator agree with it |
 //! | [`stream_split`] | feeding the bytes in any pieces gives the same events and the same result (frames or error code and offset) as one whole buffer |
 //! | [`differential`] | the nom decoder and the binrw model give the same header, skeleton and frames bit for bit, or the same error code and offset |
 //! | [`structured`] | every synthesized valid model round-trips exactly; mutated ones never panic and the readers agree |
-//! | [`encode`] | arbitrary small motions encode without panic and decode within the encoder's promised error bound |
-//! | [`motion_text`] | arbitrary text into the ASF/AMC, BVH and BAP readers: no panic, consistent shapes |
+//! | [`encode`] | arbitrary small motions encode without panic into valid, self-consistent files that keep the goal's promise |
+//! | [`motion_text`] | arbitrary text into the ASF/AMC, BVH and BAP readers: no panic, well-formed motions, exact write/read round trips |
+//!
+//! Also here, for the seed generator and `tests/robustness.rs`: [`golden_files`]
+//! (small valid files covering every feature of the format), [`fix_crcs`],
+//! [`chunk`], and the comparable reader results [`via_decoder`], [`via_model`],
+//! [`via_stream`].
 
 use arbitrary::Unstructured;
 
@@ -25,8 +30,11 @@ use crate::container::synth::arbitrary_file;
 use crate::container::{decode_into, read_header, DecodeIntoError, DecoderOptions, ErrorCode, Event, Limits, Recovery, SibError, SibFile, StreamDecoder};
 use crate::motion::Skeleton;
 
+/// A target's check: panics when the property fails on the input.
+pub type Check = fn(&[u8]);
+
 /// Every target, by the name of its `fuzz/fuzz_targets/<name>.rs`.
-pub const TARGETS: &[(&str, fn(&[u8]))] = &[
+pub const TARGETS: &[(&str, Check)] = &[
     ("decode", decode),
     ("stream_split", stream_split),
     ("differential", differential),
@@ -867,7 +875,7 @@ fn check_skeleton(s: &Skeleton, columns: Option<usize>) -> usize {
     for (i, j) in s.joints.iter().enumerate() {
         assert!(j.parent.map_or(i == 0, |p| p < i), "joint {i} ({:?}) has parent {:?}; parents must come first", j.name, j.parent);
         assert!(j.offset.iter().chain(&j.axis).all(|v| v.is_finite()), "joint {i} has a non-finite offset or axis");
-        assert!(j.end_site.is_none_or(|e| e.iter().all(|v| v.is_finite())), "joint {i} has a non-finite end site");
+        assert!(j.end_site.map_or(true, |e| e.iter().all(|v| v.is_finite())), "joint {i} has a non-finite end site");
         for c in &j.channels {
             assert!(used.insert(c.dof), "column {} is used by two channels", c.dof);
             if let Some(m) = columns {
@@ -875,7 +883,7 @@ fn check_skeleton(s: &Skeleton, columns: Option<usize>) -> usize {
             }
         }
     }
-    assert!(s.cm_per_unit.is_none_or(|c| c.is_finite() && c > 0.0), "cm_per_unit {:?}", s.cm_per_unit);
+    assert!(s.cm_per_unit.map_or(true, |c| c.is_finite() && c > 0.0), "cm_per_unit {:?}", s.cm_per_unit);
     used.len()
 }
 

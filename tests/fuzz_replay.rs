@@ -174,44 +174,8 @@ fn replay_one(target: &str, name: &str) {
     check(target, f, &root().join("fuzz/regressions").join(target).join(name)).unwrap();
 }
 
-// ASF reader (src/motion/asf.rs): numbers are read as f64 and narrowed to f32
-// without a finiteness check, so a finite f64 beyond f32::MAX becomes an infinite
-// offset or axis in an accepted skeleton (the module promises to reject NaN and
-// infinite numbers). `build` narrows the root `position` (line ~221,
-// `p.map(|v| v as f32)`), the root `orientation` (line ~432, after `to_degrees` for
-// radians) and, for `angle rad`, every bone `axis` (line ~329,
-// `f64::from(a).to_degrees() as f32`). Suggested fix: check each narrowed value
-// (`is_finite()`) and return a ParseError on its line, e.g. "a root position out of
-// the f32 range", as `finish_bone` already does for `direction * length`.
-
-#[test]
-fn open_asf_root_position_overflows_f32() {
-    replay_one("motion_text", "asf-root-position-overflows-f32.asf");
-}
-
-#[test]
-fn open_asf_root_orientation_overflows_f32() {
-    replay_one("motion_text", "asf-root-orientation-overflows-f32.asf");
-}
-
-#[test]
-fn open_asf_root_orientation_radians_overflows_f32() {
-    replay_one("motion_text", "asf-root-orientation-radians-overflows-f32.asf");
-}
-
-#[test]
-fn open_asf_bone_axis_radians_overflows_f32() {
-    replay_one("motion_text", "asf-bone-axis-radians-overflows-f32.asf");
-}
-
-// BAP reader (src/motion/bap.rs, `parse`, line ~173): `current[i] = (v /
-// scale_of(id, version)) as f32` with `v` a finite f64, so `1e300` becomes +inf in
-// an accepted motion. Suggested fix: reject a value whose scaled f32 is not finite
-// ("a value for BAP {id} out of range").
-#[test]
-fn open_bap_value_overflows_f32() {
-    replay_one("motion_text", "bap-value-overflows-f32.bap");
-}
+// Fixed bugs need no test of their own: their inputs stay in fuzz/regressions/ and
+// the main replay checks them (fuzz/README.md, Findings, lists each one).
 
 // Encoder (src/codec/mod.rs, `encode`): with a search goal and a one-frame motion
 // the search is skipped (`Some(goal) if prep.n > 1`) and the file is built with the
@@ -224,6 +188,20 @@ fn open_bap_value_overflows_f32() {
 #[ignore = "open bug: encoder ignores the MinMerit size budget for one-frame motions (fuzz/open-bugs.txt)"]
 fn open_encode_one_frame_min_merit_budget_ignored() {
     replay_one("encode", "one-frame-min-merit-budget-ignored.bin");
+}
+
+// Encoder (src/codec, the search versus `assemble`): with `Variant::Paper` and
+// `settings.refits >= 1` the search's size of its chosen candidate differs from the
+// file `encode` then builds (BVH chain, 7 DOFs, 24 frames, MinMerit 4.0, K = 0.1:
+// search 629 bytes, file 618; refits 0 gives 625 for both; Improved agrees at any
+// refits). The search sizes Paper candidates without the refits that assembly
+// applies (or the other way round). Suggested fix: size candidates with the same
+// table construction as `assemble::build_segments` (the same refit count for both
+// variants), or reject `refits > 0` with `Variant::Paper` in `encode`'s option checks.
+#[test]
+#[ignore = "open bug: search size differs from the file for the Paper variant with refits (fuzz/open-bugs.txt)"]
+fn open_encode_paper_refits_search_size_differs() {
+    replay_one("encode", "paper-refits-search-size-differs.bin");
 }
 
 // ---------------------------------------------------------------------------------
@@ -340,17 +318,4 @@ mod seeds {
 
 
 
-#[test]
-fn zz_debug_tmp() {
-    for e in std::fs::read_dir("fuzz/artifacts/encode").unwrap() {
-        let p = e.unwrap().path();
-        if !p.file_name().unwrap().to_string_lossy().starts_with("crash-") { continue }
-        let data = std::fs::read(&p).unwrap();
-        let mut u = arbitrary::Unstructured::new(&data);
-        let m = sibap::fuzzing::arbitrary_motion(&mut u).unwrap();
-        let o = sibap::fuzzing::arbitrary_encode_options(&mut u, m.frame_count().max(1), m.dof_count()).unwrap();
-        let r = std::panic::catch_unwind(|| sibap::fuzzing::encode(&data)).err().map(|p| p.downcast_ref::<String>().cloned().unwrap_or_default());
-        let msg = r.unwrap_or_default();
-        eprintln!("{}: frames {} dofs {} goal {:?} => {}", p.display(), m.frame_count(), m.dof_count(), o.goal, &msg[msg.len().saturating_sub(60)..]);
-    }
-}
+

@@ -77,7 +77,7 @@ impl FloatLane {
                     LoopMode::Closed => {
                         let r = x[i] as f64 - p as f64;
                         if sp.keep(j, r) {
-                            r as f32
+                            exact_step(p, x[i], r as f32)
                         } else {
                             0.0
                         }
@@ -109,6 +109,29 @@ impl FloatLane {
             .collect();
         FloatLane { values, recon, present_prefix }
     }
+}
+
+/// The float `v` nearest to `target - p` for which `p + v` (binary32) is exactly
+/// `target`, when `v0` or one of its neighbours is such a value; else `v0`.
+fn exact_step(p: f32, target: f32, v0: f32) -> f32 {
+    if p + v0 == target {
+        return v0;
+    }
+    // The neighbours of v0 (written out: `f32::next_up` is newer than the crate's MSRV).
+    let step = |v: f32, up: bool| -> f32 {
+        if v == 0.0 {
+            let tiny = f32::from_bits(1);
+            return if up { tiny } else { -tiny };
+        }
+        let b = v.to_bits();
+        f32::from_bits(if (v > 0.0) == up { b + 1 } else { b - 1 })
+    };
+    for v in [step(v0, true), step(v0, false)] {
+        if v.is_finite() && p + v == target {
+            return v;
+        }
+    }
+    v0
 }
 
 /// Every coded column coded as indices, for one segment length.

@@ -173,6 +173,10 @@ pub struct Stats {
     /// Share of the `(n-1) * coded` coded values that are zero (dropped by sparsing or
     /// quantized to the 0.0 entry).
     pub zero_share: f64,
+    /// Closed loop was asked for, but the open-loop coding at the same parameters
+    /// measured a strictly lower DEF (and, under a search goal, was no larger and met
+    /// the bound), so it was kept: the closed-loop encoder is never worse than open loop.
+    pub open_loop_kept: bool,
     /// The search, when one ran.
     pub search: Option<SearchOutcome>,
     /// Seconds spent in [`encode`] altogether.
@@ -330,11 +334,79 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
         None => (fdf_fixed.unwrap_or(0), opts.segment_frames.unwrap_or(1), opts.k.unwrap_or(DEFAULT_K)),
     };
 
-    // The file.
-    let kc = search::KContext::new(&prep, &settings, k);
-    let il = kc.index_lane(&prep, &settings, nd);
-    let head = header(motion, &prep, settings.bits, fdf, nd);
-    let segments = assemble::build_segments(&prep, &kc.float, &il, &head, settings.anchor_every);
+    // The file, and in closed loop the open-loop coding at the same parameters.
+    let reference = crate::metrics::Reference::new(motion).map_err(|e| EncodeError::Input(format!("{e}; the motion's skeleton cannot be posed")))?;
+    let built = build(motion, &prep, &settings, &reference, skeleton.clone(), k, fdf, nd)?;
+    let mut open_loop_kept = false;
+    let built = if settings.loop_mode == LoopMode::Closed {
+        let open_settings = Settings { loop_mode: LoopMode::Open, ..settings.clone() };
+        let alt = build(motion, &prep, &open_settings, &reference, skeleton, k, fdf, nd)?;
+        let (c, o) = (&built.report, &alt.report);
+        let better = o.def < c.def
+            && match opts.goal {
+                None => true,
+                Some(goal) => {
+                    alt.bytes.len() <= built.bytes.len()
+                        && match goal {
+                            Goal::MinMerit { .. } => true,
+                            Goal::MaxDefCm(x) => o.def_cm.unwrap_or(o.def) <= x,
+                            Goal::MaxErrorCm(x) => o.max_error_cm.unwrap_or(o.max_error) <= x && o.max_error <= c.max_error,
+                        }
+                }
+            };
+        if better {
+            open_loop_kept = true;
+            alt
+        } else {
+            built
+        }
+    } else {
+        built
+    };
+    let Built { file, bytes, decoded, decoded_motion, report, zero_share } = built;
+    let stats = Stats {
+        frames: prep.n,
+        motion_dofs: motion.dof_count(),
+        coded_dofs: m,
+        static_dofs: prep.static_columns.len(),
+        raw_bytes: prep.raw_bytes(),
+        segments: file.segments.len(),
+        sparse_segments: file.segments.iter().filter(|s| s.mode() == crate::container::CodingMode::Sparse).count(),
+        anchors: file.segments.iter().filter(|s| s.anchor.is_some()).count(),
+        zero_share,
+        open_loop_kept,
+        search: search_outcome,
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    Ok(Encoded { file, bytes, params: Params { fdf, segment_frames: nd, bits: settings.bits, k }, settings, decoded, decoded_motion, report, stats })
+}
+
+/// One finished encoding.
+struct Built {
+    file: SibFile,
+    bytes: Vec<u8>,
+    decoded: Vec<f32>,
+    decoded_motion: Vec<f32>,
+    report: ErrorReport,
+    zero_share: f64,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build(
+    motion: &Motion,
+    prep: &prep::Prepared,
+    settings: &Settings,
+    reference: &crate::metrics::Reference,
+    skeleton: Option<(Skeleton, Vec<u8>)>,
+    k: f64,
+    fdf: u16,
+    nd: u16,
+) -> Result<Built, EncodeError> {
+    let m = prep.m();
+    let kc = search::KContext::new(prep, settings, k);
+    let il = kc.index_lane(prep, settings, nd);
+    let head = header(motion, prep, settings.bits, fdf, nd);
+    let segments = assemble::build_segments(prep, &kc.float, &il, &head, settings.anchor_every);
     let file = SibFile { header: head, skeleton, segments, ancillary: Vec::new() };
     let bytes = file.write()?;
     let decoded = file.frames();
@@ -346,26 +418,12 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
             decoded_motion[i * md + c] = decoded[i * big_m + s];
         }
     }
-    let reference = crate::metrics::Reference::new(motion).map_err(|e| EncodeError::Input(format!("{e}; the motion's skeleton cannot be posed")))?;
     let report = reference.measure(&decoded_motion);
-
     let f = fdf as usize;
     let zeros: usize = (0..m)
         .map(|j| if j < f { kc.float.values[j].iter().filter(|&&v| v == 0.0).count() } else { il.codes[j].iter().filter(|&&c| c == indexing::ZERO_CODE).count() })
         .sum();
     let total_values = prep.n.saturating_sub(1) * m;
-    let stats = Stats {
-        frames: prep.n,
-        motion_dofs: md,
-        coded_dofs: m,
-        static_dofs: prep.static_columns.len(),
-        raw_bytes: prep.raw_bytes(),
-        segments: file.segments.len(),
-        sparse_segments: file.segments.iter().filter(|s| s.mode() == crate::container::CodingMode::Sparse).count(),
-        anchors: file.segments.iter().filter(|s| s.anchor.is_some()).count(),
-        zero_share: if total_values == 0 { 0.0 } else { zeros as f64 / total_values as f64 },
-        search: search_outcome,
-        seconds: start.elapsed().as_secs_f64(),
-    };
-    Ok(Encoded { file, bytes, params: Params { fdf, segment_frames: nd, bits: settings.bits, k }, settings, decoded, decoded_motion, report, stats })
+    let zero_share = if total_values == 0 { 0.0 } else { zeros as f64 / total_values as f64 };
+    Ok(Built { file, bytes, decoded, decoded_motion, report, zero_share })
 }

@@ -157,6 +157,7 @@ struct Report {
     raw_bytes: u64,
     ratio: f64,
     zero_share: f64,
+    open_loop_kept: bool,
     /// "cm", "file units" or "degrees".
     unit: String,
     def: f64,
@@ -204,6 +205,7 @@ fn report_of(name: &str, motion: &Motion, e: &Encoded, output: Option<&Path>) ->
         raw_bytes: s.raw_bytes,
         ratio: e.bytes.len() as f64 / s.raw_bytes as f64,
         zero_share: s.zero_share,
+        open_loop_kept: s.open_loop_kept,
         unit,
         def,
         max_error,
@@ -232,7 +234,8 @@ fn print_report(r: &Report, o: &EncodeOptions, e: &Encoded) {
         (Variant::Paper, LoopMode::Open) => "paper (open loop, as published)",
     };
     println!("motion    {}: {} frames at {} fps, {} DOFs ({} coded, {} static)", r.motion, r.frames, r.fps, r.motion_dofs, r.coded_dofs, r.static_dofs);
-    println!("encoder   {variant}, b = {}, K = {}", r.bits, r.k);
+    let kept = if e.stats.open_loop_kept { " (the open-loop coding of these parameters measured better and was kept)" } else { "" };
+    println!("encoder   {variant}, b = {}, K = {}{kept}", r.bits, r.k);
     match &e.stats.search {
         Some(s) => println!(
             "search    {}: {} candidates, {} measured, {:.2} s",
