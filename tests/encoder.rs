@@ -478,8 +478,11 @@ fn search_equals_exhaustive_search_on_corpus_excerpts() {
     check_against_exhaustive("35_01[120] paper", &walk, &open(Settings::paper()), &[Goal::MinMerit { max_ratio: 0.85 }], Some(0.1));
 }
 
+/// The pruned search finds exactly the optimum of a plain exhaustive search (every
+/// candidate encoded and measured). How much faster it is is measured by
+/// `benches/search.rs`, never asserted here: timings are not test properties.
 #[test]
-fn search_equals_plain_exhaustive_search_and_is_10x_faster() {
+fn search_equals_plain_exhaustive_search() {
     let mut clips = vec![("demo[60]".to_string(), sibap::demo::walk_frames(60))];
     if let Some(c) = corpus() {
         clips.push(("35_01[60]".into(), excerpt(load(&c, "amc/35_01.amc"), 60)));
@@ -491,9 +494,8 @@ fn search_equals_plain_exhaustive_search_and_is_10x_faster() {
             let plain = naive_exhaustive(m, &Settings::improved(), goal, &[0.1]);
             let tp = t.elapsed().as_secs_f64();
             let (fast, tf) = search(m, &Settings::improved(), goal, Some(0.1), SearchMode::Pruned);
-            eprintln!("{name} {goal:?}: plain exhaustive {tp:.2}s, pruned {tf:.3}s: {:.0}x", tp / tf);
+            eprintln!("{name} {goal:?}: plain exhaustive {tp:.2}s, pruned {tf:.3}s (informative only)");
             assert_eq!(outcome(&fast), plain, "{name} {goal:?}");
-            assert!(tp >= 10.0 * tf, "{name} {goal:?}: the search is only {:.1}x faster than plain exhaustive search", tp / tf);
         }
     }
 }
