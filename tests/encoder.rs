@@ -483,10 +483,10 @@ fn search_equals_exhaustive_search_on_corpus_excerpts() {
 /// `benches/search.rs`, never asserted here: timings are not test properties.
 #[test]
 fn search_equals_plain_exhaustive_search() {
-    let mut clips = vec![("demo[60]".to_string(), sibap::demo::walk_frames(60))];
-    if let Some(c) = corpus() {
-        clips.push(("35_01[60]".into(), excerpt(load(&c, "amc/35_01.amc"), 60)));
-    }
+    // Plain exhaustive search encodes and measures every candidate, so it runs on one
+    // short clip; the corpus excerpts are covered by
+    // `search_equals_exhaustive_search_on_corpus_excerpts`.
+    let clips = [("demo[60]".to_string(), sibap::demo::walk_frames(60))];
     for (name, m) in &clips {
         let goals = goals_for(m, &Settings::improved(), Some(0.1));
         for goal in [goals[0], goals[1]] {
