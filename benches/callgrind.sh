@@ -26,7 +26,8 @@ command -v valgrind >/dev/null || { echo "callgrind.sh: valgrind is not installe
 
 cargo build --release --example decode_cost >&2
 bin=target/release/examples/decode_cost
-work="target/callgrind/$(basename "$clip" .amc)"
+if [ "$clip" = "--demo" ]; then name=demo; else name=$(basename -- "$clip" .amc); fi
+work="target/callgrind/$name"
 rm -rf "$work"
 mkdir -p "$work"
 "$bin" prepare "$work" "$clip" >/dev/null

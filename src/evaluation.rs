@@ -47,7 +47,8 @@
 //! kinematics on the decoded values, the same [`Reference`] for every codec) is at
 //! most the SIB file's DEF with the fewest bytes, then scans 24 slightly larger steps
 //! (DEF and size are not monotone in the step). The baseline's DEF lands at or just
-//! below the target, within [`MATCH_TOLERANCE`] of it (the tests check it).
+//! below the target, within [`MATCH_TOLERANCE`] of it on clips of 100 frames or more
+//! (the tests check it on the demo motion).
 //!
 //! The indexed variant (`K = 0`) is not searched with eq. (10) on its own: with every
 //! column a float, closed-loop DEF is ~0 and so is `T * DEF`, so the minimum is the
@@ -364,9 +365,11 @@ const REFINE_STEPS: i32 = 24;
 const REFINE_RATIO: f32 = 1.005;
 
 /// Largest relative shortfall of a matched baseline's DEF below its target that we
-/// accept as "the same DEF". DEF is not monotone in the step: on short clips nearby
-/// steps differ by up to ~5 % in DEF (and a few % in size), so the best step within the
-/// target can sit a few percent below it.
+/// accept as "the same DEF". DEF is not monotone in the step: nearby steps differ by
+/// up to ~5 % in DEF (and a few % in size), so the smallest stream within the target
+/// can sit a few percent below it. On the corpus the shortfall is at most 2.5 % on
+/// every clip of 100 frames or more, and up to 14 % on the shortest clips (59-62
+/// frames); the baseline's DEF never exceeds the target.
 pub const MATCH_TOLERANCE: f64 = 0.05;
 
 /// Nanoseconds per frame of `run` (which decodes `frames` frames), from a timing
@@ -822,6 +825,102 @@ pub fn markdown_summary(clips: &[ClipComparison]) -> String {
                 100.0 * s.energy_mj[0] / b.energy_mj[0],
                 100.0 * s.energy_mj[1] / b.energy_mj[1],
                 100.0 * s.energy_mj[2] / b.energy_mj[2],
+            ));
+        }
+    }
+    out
+}
+
+/// The paper's Table I for our clips, one row per clip: duration, sizes (KB = 1024
+/// bytes) of raw f32, zstd, each SIB variant with its DEF, the baseline at the DEF of
+/// each SIB variant, and eq. (11) for the improved encoder against the baseline at its
+/// DEF (Table I columns 6-14 as ratios).
+pub fn markdown_table1(clips: &[ClipComparison]) -> String {
+    let mut out = String::new();
+    out.push_str("| clip | s | raw KB | zstd KB | indexed KB (DEF) | baseline KB | sparse paper KB (DEF) | baseline KB | sparse improved KB (DEF) | baseline KB | E improved / baseline 128k | 1M | 4M |\n");
+    out.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for c in clips {
+        let cell = |v: SibVariant| match (c.get(CodecKind::Sib(v)), c.get(CodecKind::Baseline(v))) {
+            (Some(s), Some(b)) => (format!("{} ({:.2} {})", kb(s.bytes), s.def, c.unit), kb(b.bytes)),
+            _ => ("-".into(), "-".into()),
+        };
+        let (i, ib) = cell(SibVariant::Indexed);
+        let (p, pb) = cell(SibVariant::SparsePaper);
+        let (m, mb) = cell(SibVariant::SparseImproved);
+        let e = match (c.get(CodecKind::Sib(SibVariant::SparseImproved)), c.get(CodecKind::Baseline(SibVariant::SparseImproved))) {
+            (Some(s), Some(b)) => (0..3).map(|k| format!("{:.1}%", 100.0 * s.energy_mj[k] / b.energy_mj[k])).collect::<Vec<_>>(),
+            _ => vec!["-".into(); 3],
+        };
+        out.push_str(&format!(
+            "| {} | {:.1} | {} | {} | {i} | {ib} | {p} | {pb} | {m} | {mb} | {} | {} | {} |\n",
+            c.name,
+            c.duration_s,
+            kb(c.raw_bytes),
+            c.get(CodecKind::Zstd).map_or("-".into(), |z| kb(z.bytes)),
+            e[0],
+            e[1],
+            e[2],
+        ));
+    }
+    out
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// Per SIB variant, over the clips measured in the same unit (so AMC, BVH and BAP
+/// clips are not mixed): median and range of SIB / baseline size at the same DEF, how
+/// often SIB is smaller, median and range of baseline / SIB decode time, and the
+/// median SIB / baseline energy at each bandwidth.
+pub fn markdown_variant_summary(clips: &[ClipComparison]) -> String {
+    let mut out = String::new();
+    out.push_str("| SIB variant | clips (DEF unit) | SIB / baseline size, median (range) | SIB smaller on | baseline / SIB decode time, median (range) | SIB / baseline energy, median, 128 k / 1 M / 4 Mbit/s |\n");
+    out.push_str("|---|---|---|---|---|---|\n");
+    let mut units: Vec<&str> = Vec::new();
+    for c in clips {
+        if !units.contains(&c.unit.as_str()) {
+            units.push(&c.unit);
+        }
+    }
+    for unit in units {
+        for v in SibVariant::ALL {
+            let (mut size, mut time, mut e) = (Vec::new(), Vec::new(), [Vec::new(), Vec::new(), Vec::new()]);
+            for c in clips.iter().filter(|c| c.unit == unit) {
+                let (Some(s), Some(b)) = (c.get(CodecKind::Sib(v)), c.get(CodecKind::Baseline(v))) else { continue };
+                size.push(s.bytes as f64 / b.bytes as f64);
+                if let (Some(x), Some(y)) = (s.decode_ns_per_frame, b.decode_ns_per_frame) {
+                    time.push(y / x);
+                }
+                for (k, ek) in e.iter_mut().enumerate() {
+                    ek.push(s.energy_mj[k] / b.energy_mj[k]);
+                }
+            }
+            if size.is_empty() {
+                continue;
+            }
+            let n = size.len();
+            let smaller = size.iter().filter(|&&r| r < 1.0).count();
+            let range = |v: &[f64]| (v.iter().copied().fold(f64::INFINITY, f64::min), v.iter().copied().fold(0.0, f64::max));
+            let (slo, shi) = range(&size);
+            let t = if time.is_empty() {
+                "-".to_string()
+            } else {
+                let (lo, hi) = range(&time);
+                format!("{:.1}x ({lo:.1}-{hi:.1})", median(&mut time))
+            };
+            out.push_str(&format!(
+                "| {} | {n} ({unit}) | {:.2} ({slo:.2}-{shi:.2}) | {smaller} of {n} | {t} | {:.0} % / {:.0} % / {:.0} % |\n",
+                v.label(),
+                median(&mut size),
+                100.0 * median(&mut e[0]),
+                100.0 * median(&mut e[1]),
+                100.0 * median(&mut e[2]),
             ));
         }
     }

@@ -462,8 +462,8 @@ fn search_equals_exhaustive_search_on_the_demo() {
     goals.push(Goal::MinMerit { max_ratio: 0.3 });
     check_against_exhaustive("demo[150]", &m, &Settings::improved(), &goals, Some(0.1));
     // The K ladder of the error-bounded modes.
-    let m = sibap::demo::walk_frames(80);
-    check_against_exhaustive("demo[80] ladder", &m, &Settings::improved(), &[Goal::MaxDefCm(0.8)], None);
+    let m = sibap::demo::walk_frames(60);
+    check_against_exhaustive("demo[60] ladder", &m, &Settings::improved(), &[Goal::MaxDefCm(0.4), Goal::MaxErrorCm(0.1)], None);
 }
 
 #[test]
@@ -621,28 +621,9 @@ fn cli_encode_json_matches_the_file() {
     assert_eq!(v["raw_bytes"].as_u64().unwrap(), 4 * 358 * 62);
 }
 
-#[test]
-#[ignore]
-fn debug_clap() {
-    let c = corpus().unwrap();
-    let m = load(&c, "bap/clap.bap");
-    let md = m.dof_count();
-    let n = m.frame_count();
-    eprintln!("{} frames, {} dofs", n, md);
-    for (name, s) in [("closed", Settings::paper()), ("closed+refit", Settings { refits: 2, ..Settings::paper() }), ("open", open(Settings::paper())), ("imp closed", Settings::improved()), ("imp open", open(Settings::improved()))] {
-        let e = encode(&m, &with(s, EncodeOptions::fixed(41, 60, 0.1))).unwrap();
-        let per: Vec<f64> = (0..md).map(|col| (0..n).map(|i| (m.values[i * md + col] as f64 - e.decoded_motion[i * md + col] as f64).abs()).sum::<f64>() / n as f64).collect();
-        eprintln!("{name}: coded {} F {} def {:.4} zeros {:.3} per-col {:?}", e.stats.coded_dofs, e.params.fdf, e.report.def, e.stats.zero_share, per[40..].iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>());
-    }
-    let a = encode(&m, &with(Settings::paper(), EncodeOptions::fixed(41, 60, 0.1))).unwrap();
-    let b = encode(&m, &with(open(Settings::paper()), EncodeOptions::fixed(41, 60, 0.1))).unwrap();
-    let src = a.file.header.column_order[41] as usize;
-    let col = m.bap_ids.as_ref().unwrap().iter().position(|&id| id as usize == src + 1).unwrap();
-    eprintln!("col {col} {}", m.dof_names[col]);
-    for i in 0..n { eprintln!("{i}: x {:.4} closed {:.4} open {:.4}", m.values[i * md + col], a.decoded_motion[i * md + col], b.decoded_motion[i * md + col]); }
-    eprintln!("table {:?}", &a.file.segments[0].table);
-}
-
+/// The sweep of `docs/encoder.md` section 6: every corpus clip, both variants, a grid
+/// of fixed parameters; closed loop is never worse, and how often the open-loop coding
+/// was kept. `cargo test --release --test encoder -- --ignored sweep_closed_vs_open --nocapture`
 #[test]
 #[ignore]
 fn sweep_closed_vs_open() {
@@ -671,5 +652,95 @@ fn sweep_closed_vs_open() {
             }
         }
     }
-    eprintln!("{fails} of {total}");
+    eprintln!("open-loop coding kept in {fails} of {total} encodings");
+}
+
+/// Size, DEF and T*DEF of the improved encoder at F = 0, one segment, over K
+/// (`docs/encoder.md` section 4). `cargo test --release --test encoder -- --ignored k_sweep --nocapture`
+#[test]
+#[ignore]
+fn k_sweep() {
+    let c = corpus().unwrap();
+    for f in ["amc/35_01.amc", "amc/49_18.amc", "amc/backflip.amc", "bvh/131_01.bvh"] {
+        let m = load(&c, f);
+        let nd = (m.frame_count() - 1) as u16;
+        let mut line = format!("{f}:");
+        for k in [0.0, 0.005, 0.01, 0.02, 0.05, 0.1] {
+            let e = encode(&m, &EncodeOptions::fixed(0, nd, k)).unwrap();
+            let (d, mx) = errors(&e);
+            line += &format!(" K={k}: {}B def {d:.3} max {mx:.3} TxDEF {:.0};", e.bytes.len(), e.bytes.len() as f64 * d);
+        }
+        eprintln!("{line}");
+    }
+}
+
+/// What the spec's reserved coding modes could save, on the `.sib` files of a directory
+/// (`SIB_DIR`, default: encode the demo): per file, the bytes of the index part and of
+/// the row masks as written, with indices packed into `ceil(log2 L)` bits ("narrower
+/// indices"), and at the order-0 entropy of each segment's indices and of each column's
+/// mask bits ("entropy-coded"), next to zstd -19 of the whole file.
+/// `SIB_DIR=/tmp/sib cargo test --release --test encoder -- --ignored later_modes --nocapture`
+#[test]
+#[ignore]
+fn later_modes_estimate() {
+    let files: Vec<(String, Vec<u8>)> = match std::env::var("SIB_DIR") {
+        Ok(d) => {
+            let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(&d)
+                .unwrap()
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|e| e == "sib"))
+                .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+                .collect();
+            v.sort();
+            v
+        }
+        Err(_) => vec![("demo".into(), encode(&sibap::demo::walk(), &EncodeOptions::search(Goal::MinMerit { max_ratio: 1.0 })).unwrap().bytes)],
+    };
+    let h = |counts: &[usize]| -> f64 {
+        let n: usize = counts.iter().sum();
+        counts.iter().filter(|&&c| c > 0).map(|&c| -(c as f64) * (c as f64 / n as f64).log2()).sum::<f64>()
+    };
+    println!("| file | bytes | index bytes | packed | entropy | mask bytes | entropy | est. file, packed | est. file, entropy | zstd -19 |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let (mut tb, mut tp, mut te, mut tz) = (0f64, 0f64, 0f64, 0f64);
+    for (name, bytes) in &files {
+        let f = container::SibFile::read(&bytes, &Default::default()).unwrap();
+        let hd = &f.header;
+        let (m, fdf, w) = (hd.coded_dofs(), hd.fdf as usize, hd.index_width() as f64);
+        let (mut idx, mut packed, mut ent, mut mask, mut mask_ent) = (0f64, 0f64, 0f64, 0f64, 0f64);
+        for s in &f.segments {
+            let (indices, masks) = match &s.body {
+                container::SegmentBody::Dense { indices, .. } => (indices, None),
+                container::SegmentBody::Sparse { indices, masks, .. } => (indices, Some(masks)),
+            };
+            let bits = (s.table.len().max(2) as f64).log2().ceil();
+            idx += w * indices.len() as f64;
+            packed += bits * indices.len() as f64 / 8.0;
+            let mut counts = vec![0usize; s.table.len().max(1)];
+            for &i in indices {
+                counts[i as usize] += 1;
+            }
+            // The entropy coder would also need its code: about one byte per used entry.
+            ent += h(&counts) / 8.0 + s.table.len() as f64;
+            if let Some(masks) = masks {
+                let ml = m.div_ceil(8);
+                mask += masks.len() as f64;
+                for j in 0..m {
+                    let set = (0..s.rows as usize).filter(|&r| (masks[r * ml + (j >> 3)] >> (j & 7)) & 1 == 1).count();
+                    mask_ent += h(&[set, s.rows as usize - set]) / 8.0;
+                }
+            }
+        }
+        let _ = fdf;
+        let b = bytes.len() as f64;
+        let est_p = b - idx + packed;
+        let est_e = b - idx + ent - mask + mask_ent;
+        let z = zstd::encode_all(&bytes[..], 19).unwrap().len() as f64;
+        println!("| {name} | {b} | {idx:.0} | {packed:.0} | {ent:.0} | {mask:.0} | {mask_ent:.0} | {est_p:.0} ({:.0} %) | {est_e:.0} ({:.0} %) | {z} ({:.0} %) |", 100.0 * est_p / b, 100.0 * est_e / b, 100.0 * z / b);
+        tb += b;
+        tp += est_p;
+        te += est_e;
+        tz += z;
+    }
+    println!("| total | {tb} | | | | | | {tp:.0} ({:.0} %) | {te:.0} ({:.0} %) | {tz} ({:.0} %) |", 100.0 * tp / tb, 100.0 * te / tb, 100.0 * tz / tb);
 }

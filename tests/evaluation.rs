@@ -92,20 +92,27 @@ fn energy_is_eq_11() {
     assert!(!realtime(16.0 * 1024.0 + 1.0, 1.0, bw));
 }
 
-fn quick() -> CompareOptions {
-    CompareOptions { timing: None, ..CompareOptions::default() }
-}
-
 /// A short demo clip keeps the suite fast.
 fn demo_clip() -> sibap::motion::Motion {
     sibap::demo::walk_frames(240)
+}
+
+/// The demo clip compared once for all the tests that look at it (timing loops of a
+/// few ms: they must run, their values are not asserted on).
+fn demo_comparison() -> &'static ClipComparison {
+    static ONCE: std::sync::OnceLock<ClipComparison> = std::sync::OnceLock::new();
+    ONCE.get_or_init(|| {
+        let opts = CompareOptions { timing: Some(std::time::Duration::from_millis(5)), ..CompareOptions::default() };
+        compare_motion(&demo_clip(), &opts).unwrap()
+    })
 }
 
 #[test]
 fn compare_on_the_demo_motion_gives_sane_numbers() {
     let motion = demo_clip();
     let (n, m) = (motion.frame_count(), motion.dof_count());
-    let c = compare_motion(&motion, &CompareOptions { timing: Some(std::time::Duration::from_millis(5)), ..quick() }).unwrap();
+    let c = demo_comparison();
+    let one = std::slice::from_ref(c);
     assert_eq!(c.frames, n);
     assert_eq!(c.dofs, m);
     assert_eq!(c.raw_bytes, 4 * (n * m) as u64);
@@ -128,18 +135,23 @@ fn compare_on_the_demo_motion_gives_sane_numbers() {
         // Lossy SIB must be smaller than raw.
         assert!(c.get(CodecKind::Sib(v)).unwrap().bytes < c.raw_bytes, "{v:?}");
     }
-    let csv = csv_rows(&[c.clone()]);
+    let csv = csv_rows(one);
     assert_eq!(csv.lines().count(), c.codecs.len());
     assert!(csv.lines().all(|l| l.split(',').count() >= CSV_HEADER.split(',').count()));
-    assert!(markdown_table(&[c.clone()]).contains("raw f32"));
-    assert_eq!(markdown_summary(&[c]).lines().count(), 2 + SibVariant::ALL.len());
+    assert!(markdown_table(one).contains("raw f32"));
+    assert_eq!(markdown_summary(one).lines().count(), 2 + SibVariant::ALL.len());
+    let vs = markdown_variant_summary(&[c.clone(), c.clone()]);
+    assert_eq!(vs.lines().count(), 2 + SibVariant::ALL.len(), "{vs}");
+    assert!(vs.contains("| 2 (cm) |"), "{vs}");
+    let t1 = markdown_table1(one);
+    assert_eq!(t1.lines().count(), 3);
+    assert!(!t1.lines().nth(2).unwrap().contains(" - "), "every cell filled: {t1}");
 }
 
 /// The baseline's DEF is at most the SIB file's and within MATCH_TOLERANCE of it.
 #[test]
 fn matched_def_comparison_really_matches() {
-    let motion = demo_clip();
-    let c = compare_motion(&motion, &quick()).unwrap();
+    let c = demo_comparison();
     for v in SibVariant::ALL {
         let s = c.get(CodecKind::Sib(v)).unwrap();
         let b = c.get(CodecKind::Baseline(v)).unwrap();

@@ -167,8 +167,11 @@ fn whole_motion_seeds_are_accepted_by_their_readers() {
 }
 
 // ---------------------------------------------------------------------------------
-// Open regressions: one ignored test each.
+// Open regressions: one ignored test each (none open at the moment; see
+// fuzz/README.md, "When a target finds something").
 
+/// Replays one regression input alone: the body of an open bug's `#[ignore]`d test.
+#[allow(dead_code)] // no bug is open at the moment
 fn replay_one(target: &str, name: &str) {
     let f = TARGETS.iter().find(|t| t.0 == target).unwrap().1;
     check(target, f, &root().join("fuzz/regressions").join(target).join(name)).unwrap();
@@ -176,33 +179,6 @@ fn replay_one(target: &str, name: &str) {
 
 // Fixed bugs need no test of their own: their inputs stay in fuzz/regressions/ and
 // the main replay checks them (fuzz/README.md, Findings, lists each one).
-
-// Encoder (src/codec/mod.rs, `encode`): with a search goal and a one-frame motion
-// the search is skipped (`Some(goal) if prep.n > 1`) and the file is built with the
-// default parameters without checking the goal, so `Goal::MinMerit { max_ratio }`
-// returns a 61-byte file for a 4-byte motion with max_ratio 0.05 instead of
-// `EncodeError::Infeasible` (for n >= 2 an over-budget goal is infeasible).
-// Suggested fix: for n == 1 check the one possible file against the goal (size <=
-// max_ratio * 4mn; DEF and error are 0) and return Infeasible when it fails.
-#[test]
-#[ignore = "open bug: encoder ignores the MinMerit size budget for one-frame motions (fuzz/open-bugs.txt)"]
-fn open_encode_one_frame_min_merit_budget_ignored() {
-    replay_one("encode", "one-frame-min-merit-budget-ignored.bin");
-}
-
-// Encoder (src/codec, the search versus `assemble`): with `Variant::Paper` and
-// `settings.refits >= 1` the search's size of its chosen candidate differs from the
-// file `encode` then builds (BVH chain, 7 DOFs, 24 frames, MinMerit 4.0, K = 0.1:
-// search 629 bytes, file 618; refits 0 gives 625 for both; Improved agrees at any
-// refits). The search sizes Paper candidates without the refits that assembly
-// applies (or the other way round). Suggested fix: size candidates with the same
-// table construction as `assemble::build_segments` (the same refit count for both
-// variants), or reject `refits > 0` with `Variant::Paper` in `encode`'s option checks.
-#[test]
-#[ignore = "open bug: search size differs from the file for the Paper variant with refits (fuzz/open-bugs.txt)"]
-fn open_encode_paper_refits_search_size_differs() {
-    replay_one("encode", "paper-refits-search-size-differs.bin");
-}
 
 // ---------------------------------------------------------------------------------
 // Seed generation.

@@ -99,10 +99,29 @@ impl Default for Settings {
 
 /// Closed-loop refits per segment in the improved encoder.
 pub const DEFAULT_REFITS: usize = 2;
-/// The paper's sparsing coefficient (Sec. V-A); the improved encoder reads it as a
-/// position tolerance of 0.1 cm.
+/// The paper's sparsing coefficient (Sec. V-A), the default of [`Variant::Paper`].
 pub const DEFAULT_K: f64 = 0.1;
-/// The paper's minimum compression ratio in Table II is 82-88 %.
+/// The default `K` of [`Variant::Improved`], whose criterion reads `K` as a position
+/// tolerance in centimetres: 1 mm per DOF. (A smaller default makes the figure of
+/// merit T·DEF prefer nearly lossless all-float files; see `docs/encoder.md`.)
+pub const DEFAULT_K_IMPROVED: f64 = 0.1;
+
+/// The default `K` of a variant.
+pub fn default_k(variant: Variant) -> f64 {
+    match variant {
+        Variant::Paper => DEFAULT_K,
+        Variant::Improved => DEFAULT_K_IMPROVED,
+    }
+}
+
+/// The `K` values an error-bounded search tries when `K` is not given: `4K, 2K, K,
+/// K/2, 0` around the variant's default (0.4, 0.2, 0.1, 0.05, 0).
+pub fn k_ladder(variant: Variant) -> Vec<f64> {
+    let k = default_k(variant);
+    vec![4.0 * k, 2.0 * k, k, k / 2.0, 0.0]
+}
+/// The default size budget of eq. (7): no larger than the raw `4mn` bytes. (The
+/// paper's Table II uses the MPEG-4 files' ratio, 82-88 %.)
 pub const DEFAULT_MAX_RATIO: f64 = 1.0;
 
 /// What the parameter search optimises.
@@ -129,7 +148,8 @@ pub struct EncodeOptions {
     pub fdf: Option<u16>,
     /// Fixed `n_d`, else searched over `1..=min(65535, n-1)`.
     pub segment_frames: Option<u16>,
-    /// Fixed `K`; else [`DEFAULT_K`], and for error bounds the ladder `2K, K, K/2, 0`.
+    /// Fixed `K`; else the variant's default ([`default_k`]), and for error bounds the
+    /// ladder [`k_ladder`].
     pub k: Option<f64>,
     pub search: SearchMode,
 }
@@ -173,9 +193,9 @@ pub struct Stats {
     /// Share of the `(n-1) * coded` coded values that are zero (dropped by sparsing or
     /// quantized to the 0.0 entry).
     pub zero_share: f64,
-    /// Closed loop was asked for, but the open-loop coding at the same parameters
-    /// measured a strictly lower DEF (and, under a search goal, was no larger and met
-    /// the bound), so it was kept: the closed-loop encoder is never worse than open loop.
+    /// Fixed parameters in closed loop, and the open-loop coding of the same parameters
+    /// measured a strictly lower DEF, so it was kept: with fixed parameters the
+    /// closed-loop encoder is never worse than open loop. (Never set by a search.)
     pub open_loop_kept: bool,
     /// The search, when one ran.
     pub search: Option<SearchOutcome>,
@@ -299,7 +319,7 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
     let fdf_fixed = opts.fdf.map(|f| f.min(m as u16));
     let nd_max = prep.max_segment_frames();
     let search_outcome = match opts.goal {
-        Some(goal) if prep.n > 1 => {
+        Some(goal) => {
             let eval = evaluate::Evaluator::new(motion, opts.search == SearchMode::Pruned)?;
             let scale = match (goal, eval.cm_per_unit) {
                 (Goal::MinMerit { .. }, _) => 1.0,
@@ -308,10 +328,9 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
             };
             let empty = SibFile { header: header(motion, &prep, settings.bits, 0, 1), skeleton: skeleton.clone(), segments: Vec::new(), ancillary: Vec::new() };
             let constant = empty.to_bytes_unchecked().len() as u64;
-            let k0 = opts.k.unwrap_or(DEFAULT_K);
             let ks = match (opts.k, goal) {
-                (None, Goal::MaxDefCm(_) | Goal::MaxErrorCm(_)) => vec![2.0 * k0, k0, k0 / 2.0, 0.0],
-                _ => vec![k0],
+                (None, Goal::MaxDefCm(_) | Goal::MaxErrorCm(_)) => k_ladder(settings.variant),
+                (k, _) => vec![k.unwrap_or(default_k(settings.variant))],
             };
             let space = SearchSpace {
                 ks,
@@ -331,30 +350,19 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
     };
     let (fdf, nd, k) = match &search_outcome {
         Some(o) => (o.fdf, o.segment_frames, o.k),
-        None => (fdf_fixed.unwrap_or(0), opts.segment_frames.unwrap_or(1), opts.k.unwrap_or(DEFAULT_K)),
+        None => (fdf_fixed.unwrap_or(0), opts.segment_frames.unwrap_or(1), opts.k.unwrap_or(default_k(settings.variant))),
     };
 
     // The file, and in closed loop the open-loop coding at the same parameters.
     let reference = crate::metrics::Reference::new(motion).map_err(|e| EncodeError::Input(format!("{e}; the motion's skeleton cannot be posed")))?;
     let built = build(motion, &prep, &settings, &reference, skeleton.clone(), k, fdf, nd)?;
     let mut open_loop_kept = false;
-    let built = if settings.loop_mode == LoopMode::Closed {
+    // Fixed parameters in closed loop: never worse than open loop at the same parameters.
+    // (A search's file is always its chosen candidate, so the guard does not apply.)
+    let built = if settings.loop_mode == LoopMode::Closed && opts.goal.is_none() {
         let open_settings = Settings { loop_mode: LoopMode::Open, ..settings.clone() };
         let alt = build(motion, &prep, &open_settings, &reference, skeleton, k, fdf, nd)?;
-        let (c, o) = (&built.report, &alt.report);
-        let better = o.def < c.def
-            && match opts.goal {
-                None => true,
-                Some(goal) => {
-                    alt.bytes.len() <= built.bytes.len()
-                        && match goal {
-                            Goal::MinMerit { .. } => true,
-                            Goal::MaxDefCm(x) => o.def_cm.unwrap_or(o.def) <= x,
-                            Goal::MaxErrorCm(x) => o.max_error_cm.unwrap_or(o.max_error) <= x && o.max_error <= c.max_error,
-                        }
-                }
-            };
-        if better {
+        if alt.report.def < built.report.def {
             open_loop_kept = true;
             alt
         } else {

@@ -3,25 +3,29 @@
 //! **Phase 1** (parallel over `n_d`): for every sparsing coefficient `K` of the space,
 //! the float lane is computed once; for every segment length `n_d` the index lane is
 //! computed once, which gives the *exact* file size of every `F` (prefix sums over
-//! per-column counts, [`super::assemble::sizes_for_all_f`]) and rigorous lower and
-//! upper bounds on DEF and on the largest error ([`super::bounds`]); no forward
-//! kinematics runs on a decoded motion.
+//! per-column counts, [`super::assemble::sizes_for_all_f`]). For the figure of merit
+//! the lane also gives every candidate rigorous first-order bounds on DEF
+//! ([`super::bounds`]); for the error bounds, bounds are computed lazily in phase 2.
+//! No forward kinematics runs on a decoded motion.
 //!
 //! **Phase 2** (branch and bound): candidates are measured exactly
 //! ([`crate::metrics::Reference::measure`]) only while their lower bound could still
-//! beat (or tie) the best measured candidate:
+//! beat (or tie) the best measured candidate; before a candidate is measured its
+//! bounds are tightened with the second-order expansion
+//! ([`super::bounds::Linearization::second_order`]).
 //! - figure of merit (eq. 10, `T * DEF` under `T <= f * 4mn`): in increasing order of
-//!   `T * DEF_lb`, stopping at the first one whose bound exceeds the best measured
-//!   value;
+//!   the phase-1 key `T * DEF_lb`, stopping at the first one whose key exceeds the best
+//!   measured value (or the smallest refined upper bound `T * DEF_ub`);
 //! - error bounds: in increasing order of size; a candidate whose lower bound is over
 //!   the limit is infeasible, one whose upper bound is within it is feasible, and only
 //!   the others are measured; once the smallest feasible size is known, every candidate
 //!   of that size is measured to break the tie.
 //!
-//! Both orders are total (ties by size, `F`, `n_d`, `K`), so the result is the same as
-//! that of [`SearchMode::Exhaustive`], which measures every candidate and takes the
-//! minimum of the same key; measurements run in parallel but are combined in a fixed
-//! order, so the choice does not depend on the thread count.
+//! Index lanes needed in phase 2 live in a byte-bounded cache ([`LaneCache`]). Both
+//! orders are total (ties by size, `F`, `n_d`, `K`), so the result is the same as that
+//! of [`SearchMode::Exhaustive`], which measures every candidate and takes the minimum
+//! of the same key; work runs in parallel but is combined in a fixed order and every
+//! decision depends only on values, so the choice does not depend on the thread count.
 
 use super::assemble::sizes_for_all_f;
 use super::bounds::{Bounds, SweepState};
@@ -474,12 +478,6 @@ fn pruned_choice(
                 let limit = best.map_or(ub_bound, |b| value(&rows[b]).min(ub_bound));
                 let survivors: Vec<usize> = batch.into_iter().filter(|&r| key_lb(&rows[r]) <= limit).collect();
                 *measured += measure_rows(s, kcs, cache, rows, &survivors);
-                if std::env::var("SIBAP_DEBUG_BOUNDS").is_ok() {
-                    for &r in &survivors {
-                        let x = &rows[r];
-                        eprintln!("DBG F={} nd={} size={} lb={:.5} ub={:.5} exact={:.5}", x.f, x.nd, x.size, x.bounds.def_lb, x.bounds.def_ub, x.exact.unwrap().0);
-                    }
-                }
                 for &r in &survivors {
                     if best.map_or(true, |b| better(&rows[r], &rows[b])) {
                         best = Some(r);

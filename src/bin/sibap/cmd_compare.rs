@@ -214,13 +214,21 @@ pub fn compare(a: CompareArgs) -> anyhow::Result<ExitCode> {
 
     println!("{}", ev::markdown_table(&clips));
     println!("{}", ev::markdown_summary(&clips));
+    println!("{}", ev::markdown_table1(&clips));
+    println!("{}", ev::markdown_variant_summary(&clips));
     println!("Sizes in KB of 1024 bytes; energy: eq. (11), E_R = 1425 mJ/s, E_S = 177 mJ/s, 128 kbit/s = 131072 bit/s; '!' marks S/B > T (not receivable in real time).");
     if let Some(p) = &a.csv {
         write(p, format!("{}\n{}", ev::CSV_HEADER, ev::csv_rows(&clips)).as_bytes(), a.force)?;
         eprintln!("wrote {}", p.display());
     }
     if let Some(p) = &a.markdown {
-        let md = format!("{}\n{}", ev::markdown_table(&clips), ev::markdown_summary(&clips));
+        let md = format!(
+            "## Per codec\n\n{}\n## SIB against the baseline at the same DEF\n\n{}\n## Table I layout\n\n{}\n## Per SIB variant\n\n{}",
+            ev::markdown_table(&clips),
+            ev::markdown_summary(&clips),
+            ev::markdown_table1(&clips),
+            ev::markdown_variant_summary(&clips)
+        );
         write(p, md.as_bytes(), a.force)?;
         eprintln!("wrote {}", p.display());
     }

@@ -23,9 +23,10 @@ pub struct CodecArgs {
     /// Index bits b (1..=16; the paper uses 8).
     #[arg(long, value_name = "B", default_value_t = 8)]
     pub bits: u8,
-    /// Sparsing coefficient K. Paper criterion: normalised threshold K * level (eq. 2).
-    /// Improved (default): joint-position tolerance in cm. 0 disables sparsing.
-    /// Default 0.1; the error-bounded searches try 2K, K, K/2 and 0 unless K is given.
+    /// Sparsing coefficient K (default 0.1). Paper criterion: normalised threshold
+    /// K * level (eq. 2). Improved (default): joint-position tolerance in cm. 0
+    /// disables sparsing. Error-bounded searches try 0.4, 0.2, 0.1, 0.05 and 0 unless
+    /// K is given.
     #[arg(long, value_name = "K")]
     pub k: Option<f64>,
     /// Minimise T * DEF (eq. 10) with the size T at most f * 4mn (eq. 7). The default
