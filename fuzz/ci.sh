@@ -31,7 +31,10 @@ status=0
 scratch="$(mktemp -d)"
 trap 'rm -rf "$scratch"' EXIT
 for t in "${TARGETS[@]}"; do
-    mkdir -p "corpus/$t" "seeds/$t" "regressions/$t" "$scratch/$t"
+    mkdir -p "corpus/$t" "regressions/$t" "$scratch/$t"
+    # The target's seed directories (fuzz/seed-dirs.txt, shared with tests/fuzz_replay.rs).
+    read -r -a seeds < <(awk -v t="$t" '$1 == t { $1 = ""; print }' seed-dirs.txt)
+    [ "${#seeds[@]}" -gt 0 ] || { echo "fuzz/ci.sh: no seed directories for $t in seed-dirs.txt" >&2; exit 1; }
     # The regression inputs, without those of open bugs (they would stop the run at once).
     for f in "regressions/$t"/*; do
         [ -f "$f" ] || continue
@@ -41,7 +44,7 @@ for t in "${TARGETS[@]}"; do
     log="corpus/$t.log"
     echo "== fuzz $t for ${SECONDS_PER_TARGET}s"
     # First directory: the (scratch) output corpus; the others are only read.
-    if cargo fuzz run "$t" --sanitizer none "corpus/$t" "seeds/$t" "$scratch/$t" -- "${FLAGS[@]}" >"$log" 2>&1; then
+    if cargo fuzz run "$t" --sanitizer none "corpus/$t" "${seeds[@]}" "$scratch/$t" -- "${FLAGS[@]}" >"$log" 2>&1; then
         grep -E '^stat::(number_of_executed_units|average_exec_per_sec|peak_rss_mb)|^Done ' "$log" || true
         continue
     fi

@@ -364,6 +364,11 @@ fn decode_checks(data: &[u8]) {
 /// bytes that follow, bit 4 = recovery mode, bit 5 = sizes times 16. Bytes
 /// `1..1+k`: piece sizes, cycled (0 = an empty feed); no size bytes = one byte at a
 /// time. The rest of the input is the file.
+///
+/// An input that begins with the SIB signature is a bare file (so the conformance
+/// vectors serve as seeds without a copy): strict mode, pieces of
+/// [`BARE_FILE_PIECES`] bytes, cycled. (A plan's byte 0 is at most 0x3F, the
+/// signature's is 0x8A, so the two never overlap.)
 #[derive(Clone, Debug)]
 pub struct SplitPlan<'a> {
     pub recovery: Recovery,
@@ -371,8 +376,16 @@ pub struct SplitPlan<'a> {
     pub file: &'a [u8],
 }
 
+/// Piece sizes for a bare SIB file given to `stream_split`: single bytes across
+/// the signature and the first chunk header, then sizes that straddle chunk
+/// boundaries at varied offsets.
+pub const BARE_FILE_PIECES: [usize; 6] = [1, 1, 7, 13, 64, 509];
+
 impl<'a> SplitPlan<'a> {
     pub fn parse(data: &'a [u8]) -> SplitPlan<'a> {
+        if data.starts_with(&crate::container::format::SIGNATURE) {
+            return SplitPlan { recovery: Recovery::Strict, sizes: BARE_FILE_PIECES.to_vec(), file: data };
+        }
         let Some((&c, rest)) = data.split_first() else {
             return SplitPlan { recovery: Recovery::Strict, sizes: vec![1], file: &[] };
         };

@@ -423,6 +423,30 @@ pub fn dof_levels(motion: &Motion) -> Vec<u8> {
     vec![1; m]
 }
 
+/// How far one unit of each DOF column of `motion` moves the joints below it, in
+/// file length units: a rotation's lever arm ([`dof_lever_arms`]) times pi/180 when the
+/// skeleton is in degrees, 1 for a translation, 1 for every column without a skeleton
+/// (angle space). A change `e` of column `k` alone moves no point by more than
+/// `e * sensitivity[k]`.
+pub fn dof_sensitivities(motion: &Motion) -> Vec<f64> {
+    let m = motion.dof_count();
+    let Some(skel) = &motion.skeleton else { return vec![1.0; m] };
+    let arms = dof_lever_arms(skel);
+    let mut kinds = vec![None; m];
+    for c in skel.joints.iter().flat_map(|j| &j.channels) {
+        if let Some(slot) = kinds.get_mut(c.dof) {
+            *slot = Some(c.kind);
+        }
+    }
+    let to_rad = if skel.degrees { std::f64::consts::PI / 180.0 } else { 1.0 };
+    (0..m)
+        .map(|c| match kinds[c] {
+            Some(k) if crate::motion::ChannelKind::is_rotation(k) => arms.get(c).copied().unwrap_or(1.0) as f64 * to_rad,
+            _ => 1.0,
+        })
+        .collect()
+}
+
 /// Lever arm of each DOF column (largest channel column + 1 entries): for a rotation
 /// DOF, how far from the joint's pivot a point it moves can be, in any pose (file
 /// units); for a translation DOF, 1.0. A rotation error of `e` radians in that DOF

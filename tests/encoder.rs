@@ -7,19 +7,12 @@ use sibap::codec::{self, encode, EncodeOptions, Encoded, Goal, LoopMode, SearchM
 use sibap::container::{self, CodingMode, Profile};
 use sibap::metrics::Reference;
 use sibap::motion::{self, Motion};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-fn corpus() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("SKIPPED: corpus not found at {} (tests that need real files did not run)", dir.display());
-        None
-    }
-}
+mod common;
+use common::corpus;
 
 fn load(c: &Path, file: &str) -> Motion {
     motion::load(&c.join(file), None, None).unwrap_or_else(|e| panic!("{file}: {e}"))
@@ -363,6 +356,55 @@ fn error_bounded_modes_meet_the_bound_on_corpus_excerpts() {
             }
         }
     }
+}
+
+/// The same acceptance on every whole corpus clip, for both variants (too slow for the
+/// debug-build suite: about 20 minutes in release on two cores). Prints one line per
+/// clip and goal; the issue note quotes its output.
+/// `cargo test --release --test encoder -- --ignored whole_corpus_clips --nocapture`
+#[test]
+#[ignore]
+fn error_bounded_modes_meet_the_bound_on_whole_corpus_clips() {
+    let Some(c) = corpus() else { return };
+    let files = corpus_files(&c);
+    let mut failures = Vec::new();
+    for (i, f) in files.iter().enumerate() {
+        let m = load(&c, f);
+        for (variant, settings) in [("improved", Settings::improved()), ("paper", Settings::paper())] {
+            for goal in [Goal::MaxDefCm(1.0), Goal::MaxErrorCm(0.5)] {
+                let t = Instant::now();
+                let out = match encode(&m, &with(settings.clone(), EncodeOptions::search(goal))) {
+                    Ok(o) => o,
+                    Err(e) => {
+                        failures.push(format!("{f} {variant} {goal:?}: {e}"));
+                        continue;
+                    }
+                };
+                check_round_trip(&m, &out);
+                let (def, max) = errors(&out);
+                let ok = match goal {
+                    Goal::MaxDefCm(x) => def <= x,
+                    Goal::MaxErrorCm(x) => max <= x,
+                    _ => unreachable!(),
+                };
+                eprintln!(
+                    "[{}/{}] {f} {variant} {goal:?}: {} bytes, DEF {def:.4}, max {max:.4}, F={} n_d={} K={} ({:.1} s){}",
+                    i + 1,
+                    files.len(),
+                    out.bytes.len(),
+                    out.params.fdf,
+                    out.params.segment_frames,
+                    out.params.k,
+                    t.elapsed().as_secs_f64(),
+                    if ok { "" } else { "  BOUND MISSED" }
+                );
+                if !ok {
+                    failures.push(format!("{f} {variant} {goal:?}: DEF {def}, max {max}"));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
 }
 
 // ---------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
-//! Replays every committed fuzz input — the seed corpora `fuzz/seeds/<target>/` and
-//! the regression inputs `fuzz/regressions/<target>/` — through the same checks the
+//! Replays every committed fuzz input — the seed corpora that `fuzz/seed-dirs.txt`
+//! lists for each target (synthesized seeds in `fuzz/seeds/` and the conformance
+//! vectors, read in place) and the regression inputs `fuzz/regressions/<target>/` — through the same checks the
 //! fuzz targets run (`sibap::fuzzing`), on the stable toolchain, as part of plain
 //! `cargo test`. Also runs the conformance vectors through the file checks.
 //!
@@ -58,12 +59,33 @@ fn check(target: &str, f: fn(&[u8]), path: &Path) -> Result<(), String> {
     })
 }
 
+/// The seed directories of a target, from `fuzz/seed-dirs.txt` (shared with
+/// `fuzz/ci.sh`).
+fn seed_dirs(target: &str) -> Vec<PathBuf> {
+    let text = std::fs::read_to_string(root().join("fuzz/seed-dirs.txt")).expect("fuzz/seed-dirs.txt");
+    let line = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .find(|l| l.split_whitespace().next() == Some(target))
+        .unwrap_or_else(|| panic!("fuzz/seed-dirs.txt has no line for target {target}"));
+    line.split_whitespace().skip(1).map(|d| root().join("fuzz").join(d)).collect()
+}
+
+/// The inputs of one kind (`seeds` or `regressions`) of a target.
+fn target_inputs(kind: &str, target: &str) -> Vec<PathBuf> {
+    match kind {
+        "seeds" => seed_dirs(target).iter().flat_map(|d| inputs(d)).collect(),
+        _ => inputs(&root().join("fuzz").join(kind).join(target)),
+    }
+}
+
 fn replay(kind: &str) -> usize {
     let mut failures = Vec::new();
     let mut count = 0;
     let open = open_bugs();
     for &(target, f) in TARGETS {
-        for path in inputs(&root().join("fuzz").join(kind).join(target)) {
+        for path in target_inputs(kind, target) {
             let name = path.file_name().unwrap().to_string_lossy().to_string();
             if kind == "regressions" && open.iter().any(|(t, n)| t == target && *n == name) {
                 continue;
@@ -93,8 +115,9 @@ fn every_regression_input_passes_its_target() {
 #[test]
 fn every_target_has_a_seed_corpus_and_a_fuzz_target() {
     for &(target, _) in TARGETS {
-        let seeds = inputs(&root().join("fuzz/seeds").join(target));
-        assert!(!seeds.is_empty(), "fuzz/seeds/{target}/ is empty");
+        for dir in seed_dirs(target) {
+            assert!(!inputs(&dir).is_empty(), "seed directory {} of {target} is empty or missing", dir.display());
+        }
         assert!(root().join("fuzz/fuzz_targets").join(format!("{target}.rs")).is_file(), "no fuzz/fuzz_targets/{target}.rs");
     }
     for (target, name) in open_bugs() {
@@ -119,6 +142,7 @@ fn conformance_vectors_pass_the_file_checks() {
             sibap::fuzzing::SplitPlan::encode(sibap::container::Recovery::Strict, &[], &data),
             sibap::fuzzing::SplitPlan::encode(sibap::container::Recovery::Strict, &[7, 0, 13], &data),
             sibap::fuzzing::SplitPlan::encode(sibap::container::Recovery::ResumeAtAnchor, &[5, 64], &data),
+            data.clone(), // a bare file: its own plan
         ];
         let mut run = |name: &str, f: &dyn Fn()| {
             if let Err(p) = catch_unwind(AssertUnwindSafe(f)) {
@@ -193,23 +217,16 @@ mod seeds {
         std::fs::write(dir.join(name), data).unwrap();
     }
 
-    fn conformance_vectors() -> Vec<(String, Vec<u8>)> {
-        super::inputs(&super::root().join("conformance/vectors"))
-            .into_iter()
-            .filter(|p| p.extension().is_some_and(|e| e == "sib") && std::fs::metadata(p).map(|m| m.len() <= 16 << 10).unwrap_or(false))
-            .map(|p| (p.file_stem().unwrap().to_string_lossy().to_string(), std::fs::read(&p).unwrap()))
-            .collect()
-    }
-
     #[test]
     #[ignore = "tool: regenerates fuzz/seeds/ (run it by name)"]
     fn write_seeds() {
         let seeds = super::root().join("fuzz/seeds");
-        let mut files: Vec<(String, Vec<u8>)> = golden_files().into_iter().enumerate().map(|(i, b)| (format!("synth-{i:02}"), b)).collect();
-        files.extend(conformance_vectors().into_iter().map(|(n, b)| (format!("conf-{n}"), b)));
+        // The conformance vectors are read in place (fuzz/seed-dirs.txt): only the
+        // synthesized files are written, once for decode and differential, and as split
+        // plans of several piece patterns for stream_split.
+        let files: Vec<(String, Vec<u8>)> = golden_files().into_iter().enumerate().map(|(i, b)| (format!("synth-{i:02}"), b)).collect();
         for (name, b) in &files {
-            write(&seeds.join("decode"), &format!("{name}.sib"), b);
-            write(&seeds.join("differential"), &format!("{name}.sib"), b);
+            write(&seeds.join("sib"), &format!("{name}.sib"), b);
         }
         let patterns: [(Recovery, &[u8]); 4] =
             [(Recovery::Strict, &[]), (Recovery::Strict, &[1, 2, 3, 5, 8, 13]), (Recovery::ResumeAtAnchor, &[12, 0, 40]), (Recovery::Strict, &[255])];

@@ -4,17 +4,10 @@
 
 use sibap::kinematics::{dof_lever_arms, dof_levels, hierarchy_levels, Fk, PointKind, Vec3};
 use sibap::motion::{self, amc, asf, bvh, Convention, Motion};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn corpus() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("SKIPPED: corpus not found at {} (tests that need real files did not run)", dir.display());
-        None
-    }
-}
+mod common;
+use common::corpus;
 
 fn amc_motion(c: &Path, file: &str, skel: &str) -> Motion {
     motion::load(&c.join("amc").join(file), Some(&c.join("amc").join(skel)), None).unwrap()

@@ -5,17 +5,10 @@
 use sibap::kinematics::Fk;
 use sibap::metrics::{def, Reference, Space};
 use sibap::motion::{self, Motion, Skeleton};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn corpus() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("SKIPPED: corpus not found at {} (tests that need real files did not run)", dir.display());
-        None
-    }
-}
+mod common;
+use common::corpus;
 
 /// The first `frames` frames of a corpus motion.
 fn excerpt(c: &Path, file: &str, asf: Option<&str>, frames: usize) -> Motion {

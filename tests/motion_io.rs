@@ -6,15 +6,8 @@ use proptest::prelude::*;
 use sibap::motion::{self, amc, asf, bap, bvh, Convention, FrameRate, Motion, WriteError};
 use std::path::{Path, PathBuf};
 
-fn corpus() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("SKIPPED: corpus not found at {} (tests that need real files did not run)", dir.display());
-        None
-    }
-}
+mod common;
+use common::corpus;
 
 fn read(path: &Path) -> String {
     String::from_utf8_lossy(&std::fs::read(path).unwrap()).into_owned()

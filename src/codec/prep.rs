@@ -125,25 +125,7 @@ impl Prepared {
         let levels: Vec<u8> = coded.iter().map(|&c| motion_levels.get(c).copied().unwrap_or(1).clamp(1, 5)).collect();
 
         // Sensitivities.
-        let motion_sens: Vec<f64> = match &motion.skeleton {
-            Some(skel) => {
-                let arms = kinematics::dof_lever_arms(skel);
-                let mut kinds = vec![None; m];
-                for c in skel.joints.iter().flat_map(|j| &j.channels) {
-                    if let Some(slot) = kinds.get_mut(c.dof) {
-                        *slot = Some(c.kind);
-                    }
-                }
-                let to_rad = if skel.degrees { std::f64::consts::PI / 180.0 } else { 1.0 };
-                (0..m)
-                    .map(|c| match kinds[c] {
-                        Some(k) if crate::motion::ChannelKind::is_rotation(k) => arms.get(c).copied().unwrap_or(1.0) as f64 * to_rad,
-                        _ => 1.0,
-                    })
-                    .collect()
-            }
-            None => vec![1.0; m],
-        };
+        let motion_sens = kinematics::dof_sensitivities(motion);
         let sensitivity = coded.iter().map(|&c| motion_sens[c]).collect();
         let cm_per_unit = motion.skeleton.as_ref().and_then(|s| s.cm_per_unit).filter(|c| c.is_finite() && *c > 0.0).map(f64::from);
 

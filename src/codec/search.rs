@@ -223,11 +223,12 @@ fn phase1(s: &Searcher, kc: &KContext, ki: usize, space: &SearchSpace, mode: Pha
     per_nd.into_iter().flatten().collect()
 }
 
-/// Measure the listed rows (grouped by `(K, n_d)` so each index lane is computed once).
-fn measure_rows(s: &Searcher, kcs: &[KContext], cache: &LaneCache, rows: &mut [Row], which: &[usize]) -> usize {
+/// The listed rows that `wanted` keeps, grouped by `(K, n_d)` in first-seen order, so
+/// each index lane is fetched once per group.
+fn by_lane(rows: &[Row], which: &[usize], wanted: impl Fn(&Row) -> bool) -> Vec<(usize, u16, Vec<usize>)> {
     let mut groups: Vec<(usize, u16, Vec<usize>)> = Vec::new();
     for &r in which {
-        if rows[r].exact.is_some() {
+        if !wanted(&rows[r]) {
             continue;
         }
         let (k, nd) = (rows[r].k, rows[r].nd);
@@ -236,6 +237,12 @@ fn measure_rows(s: &Searcher, kcs: &[KContext], cache: &LaneCache, rows: &mut [R
             None => groups.push((k, nd, vec![r])),
         }
     }
+    groups
+}
+
+/// Measure the listed rows (grouped by `(K, n_d)` so each index lane is computed once).
+fn measure_rows(s: &Searcher, kcs: &[KContext], cache: &LaneCache, rows: &mut [Row], which: &[usize]) -> usize {
+    let groups = by_lane(rows, which, |row| row.exact.is_none());
     let results = par_map(&groups, |(k, nd, members)| {
         let kc = &kcs[*k];
         let il = cache.get(s, kcs, *k, *nd);
@@ -251,17 +258,7 @@ fn measure_rows(s: &Searcher, kcs: &[KContext], cache: &LaneCache, rows: &mut [R
 
 /// Tighten the bounds of the listed rows with the second-order expansion.
 fn refine_rows(s: &Searcher, kcs: &[KContext], cache: &LaneCache, rows: &mut [Row], which: &[usize], want_max: bool) {
-    let mut groups: Vec<(usize, u16, Vec<usize>)> = Vec::new();
-    for &r in which {
-        if rows[r].refined || rows[r].exact.is_some() {
-            continue;
-        }
-        let (k, nd) = (rows[r].k, rows[r].nd);
-        match groups.iter_mut().find(|g| g.0 == k && g.1 == nd) {
-            Some(g) => g.2.push(r),
-            None => groups.push((k, nd, vec![r])),
-        }
-    }
+    let groups = by_lane(rows, which, |row| !row.refined && row.exact.is_none());
     let results = par_map(&groups, |(k, nd, members)| {
         let kc = &kcs[*k];
         let il = cache.get(s, kcs, *k, *nd);
