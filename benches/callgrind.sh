@@ -25,7 +25,7 @@ fi
 command -v valgrind >/dev/null || { echo "callgrind.sh: valgrind is not installed" >&2; exit 2; }
 
 cargo build --release --example decode_cost >&2
-bin=target/release/examples/decode_cost
+bin="${CARGO_TARGET_DIR:-target}/release/examples/decode_cost"
 if [ "$clip" = "--demo" ]; then name=demo; else name=$(basename -- "$clip" .amc); fi
 work="target/callgrind/$name"
 rm -rf "$work"

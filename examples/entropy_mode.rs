@@ -20,17 +20,21 @@
 //! the same `metrics::Reference`), reports:
 //! - `SIB`: the reference encoder's file (eq. 10 search);
 //! - `baseline`: the MPEG-4-style baseline (adaptive range coder) at the same DEF;
+//! - `baseline/lever`: the baseline with per-DOF step scales inversely proportional to
+//!   how far the DOF moves the joints (`kinematics::dof_sensitivities`), which MPEG-4's
+//!   per-BAP quantization scales allow: the step allocation alone;
 //! - `static/prev`: the baseline's quantizer (uniform step, previous-frame
 //!   prediction) with a static order-0 code per DOF and segment;
-//! - `static/prev/lever`: the same with per-DOF steps inversely proportional to how far
-//!   the DOF moves the joints (`kinematics::dof_sensitivities`);
+//! - `static/prev/lever`: the same with the lever-weighted steps;
 //! - `static/linear/lever`: the same with linear prediction `2 P[i-1] - P[i-2]`.
 //!
-//! Estimated sizes are the code lengths at the order-0 entropy of each (segment, DOF)
-//! symbol histogram plus 4 bytes per distinct symbol (its value and frequency), 12
-//! bytes per segment chunk, and the SIB v1 header cost `56 + ceil(M/8) + 2m + 4M`
-//! (with `M = m`): a lower bound on what a real tANS/rANS coder would write (within ~1
-//! % of it at these sizes). Segments of `n_d` = 256 frames.
+//! Symbols `|q| <= 15` are coded directly, larger ones as sign and bit length plus raw
+//! bits (as DEFLATE and zstd code lengths and offsets, [`alphabet`]). Estimated sizes
+//! are the code lengths at the order-0 entropy of each (segment, DOF) histogram, the
+//! raw bits, 2 bytes per used symbol plus 2 for their range per (segment, DOF),
+//! 12 bytes per segment chunk and the SIB v1 header cost `56 + ceil(M/8) + 2m + 4M`
+//! (with `M = m`): what a static tANS/rANS coder would write, to within its ~1 %
+//! coding overhead. Segments of `n_d` = 256 frames.
 
 use sibap::codec::{encode, EncodeOptions, Goal};
 use sibap::evaluation::baseline_at_def;
@@ -69,8 +73,23 @@ fn quantize(m: &Motion, steps: &[f32], pred: Predictor) -> (Vec<f32>, Vec<i64>) 
     (rec, sym)
 }
 
-/// Estimated bytes of the symbol stream: order-0 entropy per (segment, DOF) plus the
-/// frequency tables and the chunk framing, plus the header.
+/// The coding alphabet of a quantization symbol `q`, as DEFLATE and zstd code lengths
+/// and offsets: `|q| <= 15` is a symbol of its own; a larger `q` is coded as its sign
+/// and bit length `L = floor(log2 |q|)` (a symbol), followed by `L` raw bits.
+/// Returns the symbol and its raw-bit count.
+fn alphabet(q: i64) -> (i64, u32) {
+    if q.abs() <= 15 {
+        (q, 0)
+    } else {
+        let l = 63 - q.unsigned_abs().leading_zeros();
+        (q.signum() * (100 + l as i64), l)
+    }
+}
+
+/// Estimated bytes of the symbol stream: per (segment, DOF), the symbols at their
+/// order-0 entropy plus the raw bits, and a frequency table of 2 bytes per used
+/// symbol and 2 bytes for the range of used symbols; 12 bytes of chunk framing
+/// per segment; the header.
 fn estimated_bytes(n: usize, d: usize, sym: &[i64]) -> f64 {
     let mut total = (56 + d.div_ceil(8) + 2 * d + 4 * d) as f64;
     let mut start = 1;
@@ -81,13 +100,15 @@ fn estimated_bytes(n: usize, d: usize, sym: &[i64]) -> f64 {
         for j in 0..d {
             let mut counts: HashMap<i64, usize> = HashMap::new();
             for i in start..end {
-                *counts.entry(sym[i * d + j]).or_default() += 1;
+                let (a, raw) = alphabet(sym[i * d + j]);
+                *counts.entry(a).or_default() += 1;
+                bits += raw as f64;
             }
             let len = (end - start) as f64;
             if counts.len() > 1 {
                 bits += counts.values().map(|&c| -(c as f64) * (c as f64 / len).log2()).sum::<f64>();
             }
-            table_bytes += 4 * counts.len();
+            table_bytes += 2 + 2 * counts.len();
         }
         total += 12.0 + table_bytes as f64 + bits / 8.0;
         start = end;
@@ -135,9 +156,9 @@ fn main() {
             })
             .collect()
     };
-    println!("| clip | DEF | SIB | baseline | static/prev | static/prev/lever | static/linear/lever | best / baseline |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
-    let (mut t_sib, mut t_base, mut t_best) = (0.0, 0.0, 0.0);
+    println!("| clip | DEF | SIB | baseline | baseline/lever | static/prev | static/prev/lever | static/linear/lever | best static / baseline | best static / baseline/lever |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let (mut t_sib, mut t_base, mut t_blev, mut t_best) = (0.0, 0.0, 0.0, 0.0);
     for (i, (name, m)) in clips.iter().enumerate() {
         eprintln!("[{}/{}] {name}", i + 1, clips.len());
         let reference = Reference::new(m).expect("a poseable skeleton");
@@ -146,6 +167,10 @@ fn main() {
         let base = baseline_at_def(m, &reference, target);
         let ones = vec![1.0; m.dof_count()];
         let lever: Vec<f64> = dof_sensitivities(m).iter().map(|s| 1.0 / s.max(1e-3)).collect();
+        let scales: Vec<f32> = lever.iter().map(|&w| w as f32).collect();
+        let (_, base_lever) =
+            sibap::baseline::search_step(&m.values, m.frame_count(), m.dof_count(), &scales, target, |rec| reference.measure(rec).def);
+        let base_lever = base_lever.bytes.len() as f64;
         let prev = at_def(m, &reference, &ones, Predictor::Previous, target);
         let prev_lever = at_def(m, &reference, &lever, Predictor::Previous, target);
         let lin_lever = at_def(m, &reference, &lever, Predictor::Linear, target);
@@ -153,17 +178,19 @@ fn main() {
         let unit = if sib.report.def_cm.is_some() { " cm" } else { "" };
         let def_shown = sib.report.def_cm.unwrap_or(target);
         println!(
-            "| {name} | {def_shown:.3}{unit} | {} | {} | {:.0} | {:.0} | {:.0} | {:.2} |",
+            "| {name} | {def_shown:.3}{unit} | {} | {} | {base_lever:.0} | {:.0} | {:.0} | {:.0} | {:.2} | {:.2} |",
             sib.bytes.len(),
             base.encoded.bytes.len(),
             prev.0,
             prev_lever.0,
             lin_lever.0,
-            best / base.encoded.bytes.len() as f64
+            best / base.encoded.bytes.len() as f64,
+            best / base_lever
         );
+        t_blev += base_lever;
         t_sib += sib.bytes.len() as f64;
         t_base += base.encoded.bytes.len() as f64;
         t_best += best;
     }
-    println!("| **total** | | {t_sib:.0} | {t_base:.0} | | | | {:.2} |", t_best / t_base);
+    println!("| **total** | | {t_sib:.0} | {t_base:.0} | {t_blev:.0} | | | {t_best:.0} | {:.2} | {:.2} |", t_best / t_base, t_best / t_blev);
 }

@@ -425,10 +425,15 @@ impl Body {
         match mode {
             CodingMode::Dense => {
                 let row_len = 4 * f + w * (m - f);
-                for (r, row) in data.chunks_exact(row_len.max(1)).take(rows).enumerate() {
-                    let row_at = data_at + (r * row_len) as u64;
-                    max_abs = max_abs.max(check_finite(&row[..4 * f], row_at, "float column")?);
-                    check_indices(&row[4 * f..], w, table_len, row_at + 4 * f as u64)?;
+                if f == 0 {
+                    // All indices: one pass over the segment (the same first failure).
+                    check_indices(&data[..rows * row_len], w, table_len, data_at)?;
+                } else {
+                    for (r, row) in data.chunks_exact(row_len.max(1)).take(rows).enumerate() {
+                        let row_at = data_at + (r * row_len) as u64;
+                        max_abs = max_abs.max(check_finite(&row[..4 * f], row_at, "float column")?);
+                        check_indices(&row[4 * f..], w, table_len, row_at + 4 * f as u64)?;
+                    }
                 }
             }
             CodingMode::Sparse => {
@@ -610,8 +615,10 @@ fn check_indices(bytes: &[u8], width: usize, table_len: usize, at: u64) -> Resul
         err(ErrorCode::IndexOutOfRange, at + (i * width) as u64, format!("index {v} is not below table_len {table_len}"))
     };
     if width == 1 {
-        // Fast path: one pass for the maximum, a second only to locate a failure.
-        if bytes.iter().copied().max().is_some_and(|mx| mx as usize >= table_len) {
+        // Fast path: one pass for the maximum, a second only to locate a failure. (A
+        // plain fold, unlike `Iterator::max`, compiles to a vectorised byte maximum:
+        // ~0.1 instead of ~2 instructions per index.)
+        if !bytes.is_empty() && bytes.iter().fold(0u8, |a, &b| a.max(b)) as usize >= table_len {
             let i = bytes.iter().position(|&b| b as usize >= table_len).expect("max found one");
             return bad(i, bytes[i] as usize);
         }
