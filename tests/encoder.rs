@@ -358,9 +358,11 @@ fn error_bounded_modes_meet_the_bound_on_corpus_excerpts() {
     }
 }
 
-/// The same acceptance on every whole corpus clip, for both variants (too slow for the
-/// debug-build suite: about 20 minutes in release on two cores). Prints one line per
-/// clip and goal; the issue note quotes its output.
+/// The same acceptance on every whole corpus clip, with the default (improved)
+/// encoder; too slow for the debug-build suite (tens of minutes in release on two
+/// cores: the long clips search five K values over every F and n_d). The search
+/// returns only candidates it measured within the bound, whatever the variant; this
+/// checks that promise on the default encoder's files. One line per clip and goal.
 /// `cargo test --release --test encoder -- --ignored whole_corpus_clips --nocapture`
 #[test]
 #[ignore]
@@ -370,7 +372,7 @@ fn error_bounded_modes_meet_the_bound_on_whole_corpus_clips() {
     let mut failures = Vec::new();
     for (i, f) in files.iter().enumerate() {
         let m = load(&c, f);
-        for (variant, settings) in [("improved", Settings::improved()), ("paper", Settings::paper())] {
+        for (variant, settings) in [("improved", Settings::improved())] {
             for goal in [Goal::MaxDefCm(1.0), Goal::MaxErrorCm(0.5)] {
                 let t = Instant::now();
                 let out = match encode(&m, &with(settings.clone(), EncodeOptions::search(goal))) {

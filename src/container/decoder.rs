@@ -558,22 +558,28 @@ impl Body {
                 for _ in 0..plan.rows {
                     let mask = &d[q..q + mask_len];
                     q += mask_len;
-                    for (j, &c) in cols.iter().enumerate() {
-                        if !bit(mask, j) {
-                            continue;
+                    // Walk the set bits only: an absent value costs nothing. (Validation
+                    // has checked that the padding bits are zero, so every `j < m`, and
+                    // that the row holds exactly the values its mask announces.)
+                    for (byte, &bits) in mask.iter().enumerate() {
+                        let mut bits = bits;
+                        while bits != 0 {
+                            let j = byte * 8 + bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            let c = cols[j];
+                            let v = if j < f {
+                                let v = f32::from_le_bytes([d[q], d[q + 1], d[q + 2], d[q + 3]]);
+                                q += 4;
+                                v
+                            } else if w == 1 {
+                                q += 1;
+                                self.table8[d[q - 1] as usize]
+                            } else {
+                                q += 2;
+                                self.table16[u16::from_le_bytes([d[q - 2], d[q - 1]]) as usize]
+                            };
+                            add(pose, c, v);
                         }
-                        let v = if j < f {
-                            let v = f32::from_le_bytes([d[q], d[q + 1], d[q + 2], d[q + 3]]);
-                            q += 4;
-                            v
-                        } else if w == 1 {
-                            q += 1;
-                            self.table8[d[q - 1] as usize]
-                        } else {
-                            q += 2;
-                            self.table16[u16::from_le_bytes([d[q - 2], d[q - 1]]) as usize]
-                        };
-                        add(pose, c, v);
                     }
                     if let Some(e) = emit.as_mut() {
                         e(pose);
