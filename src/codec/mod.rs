@@ -114,11 +114,31 @@ pub fn default_k(variant: Variant) -> f64 {
     }
 }
 
-/// The `K` values an error-bounded search tries when `K` is not given: `4K, 2K, K,
-/// K/2, 0` around the variant's default (0.4, 0.2, 0.1, 0.05, 0).
-pub fn k_ladder(variant: Variant) -> Vec<f64> {
-    let k = default_k(variant);
-    vec![4.0 * k, 2.0 * k, k, k / 2.0, 0.0]
+/// The `K` values an error-bounded search tries when `K` is not given.
+///
+/// - Paper criterion (`K` a normalised threshold): `4K, 2K, K, K/2, 0` around the
+///   default, 0.4, 0.2, 0.1, 0.05, 0.
+/// - Error-driven criterion (`K` a per-DOF position tolerance, in the goal's unit): a
+///   ladder `4c, 2c, c, c/2, c/4, 0` around the tolerance the goal suggests. DEF
+///   (eqs. 8-9) is a per-frame *sum* over the `points` it measures, so for
+///   `--max-def-cm X` the centre is `c = X / points`; the largest error is a single
+///   point's, reached where the frozen DOFs of a chain add up, so for
+///   `--max-error-cm X` it is `c = X / 4`. (A fixed ladder around 0.1 cm misses the
+///   useful range: on CMU 49_18, `K = 0.05` already gives DEF > 1 cm, so a bound of
+///   1 cm fell through to `K = 0` and a file twice the size.)
+pub fn k_ladder(variant: Variant, goal: Goal, points: usize) -> Vec<f64> {
+    let centre = match (variant, goal) {
+        (Variant::Paper, _) | (_, Goal::MinMerit { .. }) => {
+            let k = default_k(variant);
+            return vec![4.0 * k, 2.0 * k, k, k / 2.0, 0.0];
+        }
+        (Variant::Improved, Goal::MaxDefCm(x)) => x / points.max(1) as f64,
+        (Variant::Improved, Goal::MaxErrorCm(x)) => x / 4.0,
+    };
+    if !(centre.is_finite() && centre > 0.0) {
+        return vec![0.0];
+    }
+    vec![4.0 * centre, 2.0 * centre, centre, centre / 2.0, centre / 4.0, 0.0]
 }
 /// The default size budget of eq. (7): no larger than the raw `4mn` bytes. (The
 /// paper's Table II uses the MPEG-4 files' ratio, 82-88 %.)
@@ -149,7 +169,7 @@ pub struct EncodeOptions {
     /// Fixed `n_d`, else searched over `1..=min(65535, n-1)`.
     pub segment_frames: Option<u16>,
     /// Fixed `K`; else the variant's default ([`default_k`]), and for error bounds the
-    /// ladder [`k_ladder`].
+    /// ladder [`k_ladder`] derived from the bound.
     pub k: Option<f64>,
     pub search: SearchMode,
 }
@@ -329,7 +349,7 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
             let empty = SibFile { header: header(motion, &prep, settings.bits, 0, 1), skeleton: skeleton.clone(), segments: Vec::new(), ancillary: Vec::new() };
             let constant = empty.to_bytes_unchecked().len() as u64;
             let ks = match (opts.k, goal) {
-                (None, Goal::MaxDefCm(_) | Goal::MaxErrorCm(_)) => k_ladder(settings.variant),
+                (None, Goal::MaxDefCm(_) | Goal::MaxErrorCm(_)) => k_ladder(settings.variant, goal, eval.reference.item_names().len()),
                 (k, _) => vec![k.unwrap_or(default_k(settings.variant))],
             };
             let space = SearchSpace {

@@ -25,8 +25,9 @@ pub struct CodecArgs {
     pub bits: u8,
     /// Sparsing coefficient K (default 0.1). Paper criterion: normalised threshold
     /// K * level (eq. 2). Improved (default): joint-position tolerance in cm. 0
-    /// disables sparsing. Error-bounded searches try 0.4, 0.2, 0.1, 0.05 and 0 unless
-    /// K is given.
+    /// disables sparsing. Unless K is given, error-bounded searches try a ladder of 6
+    /// values ending in 0: around X / (points measured) for --max-def-cm X and X / 4
+    /// for --max-error-cm X (improved), 0.4 to 0.05 (paper)
     #[arg(long, value_name = "K")]
     pub k: Option<f64>,
     /// Minimise T * DEF (eq. 10) with the size T at most f * 4mn (eq. 7). The default
