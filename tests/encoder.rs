@@ -748,9 +748,9 @@ fn later_modes_estimate() {
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let (mut tb, mut tp, mut te, mut tz) = (0f64, 0f64, 0f64, 0f64);
     for (name, bytes) in &files {
-        let f = container::SibFile::read(&bytes, &Default::default()).unwrap();
+        let f = container::SibFile::read(bytes, &Default::default()).unwrap();
         let hd = &f.header;
-        let (m, fdf, w) = (hd.coded_dofs(), hd.fdf as usize, hd.index_width() as f64);
+        let (m, w) = (hd.coded_dofs(), hd.index_width() as f64);
         let (mut idx, mut packed, mut ent, mut mask, mut mask_ent) = (0f64, 0f64, 0f64, 0f64, 0f64);
         for s in &f.segments {
             let (indices, masks) = match &s.body {
@@ -775,7 +775,6 @@ fn later_modes_estimate() {
                 }
             }
         }
-        let _ = fdf;
         let b = bytes.len() as f64;
         let est_p = b - idx + packed;
         let est_e = b - idx + ent - mask + mask_ent;
