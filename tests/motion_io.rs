@@ -436,3 +436,23 @@ proptest! {
         let _ = parse_any(*kind, &String::from_utf8_lossy(&text));
     }
 }
+
+/// A frame rate written as `fps()` and read back as a frame time is the same rate
+/// (the BAP and BVH writers rely on it; found by fuzzing at 488.8883 fps).
+#[test]
+fn frame_rate_from_frame_time_is_idempotent() {
+    let mut fps = 0.5f64;
+    let mut checked = 0;
+    while fps < 5000.0 {
+        if let Some(r) = FrameRate::from_frame_time(1.0 / fps) {
+            let again = FrameRate::from_frame_time(1.0 / r.fps()).expect("a positive rate maps back");
+            assert_eq!(again, r, "{fps} fps -> {r:?} -> {again:?}");
+            checked += 1;
+        }
+        fps *= 1.000_37;
+    }
+    assert!(checked > 20_000, "{checked}");
+    assert_eq!(FrameRate::from_frame_time(1.0 / 488.8883), Some(FrameRate::new(489, 1)));
+    assert_eq!(FrameRate::from_frame_time(1.0 / 120.0), Some(FrameRate::new(120, 1)));
+    assert_eq!(FrameRate::from_frame_time(1.0 / 29.97), Some(FrameRate::new(1_000_000, 33367)));
+}

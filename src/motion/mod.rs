@@ -40,20 +40,32 @@ impl FrameRate {
     pub fn fps(self) -> f64 {
         self.num as f64 / self.den as f64
     }
-    /// The exact rational closest to `1 / frame_time`: integer rates when the frame
-    /// time is within 1e-4 relative of one, else microsecond resolution.
+    /// The exact rational closest to `1 / frame_time`: an integer rate when the rate,
+    /// or the rate of the frame time rounded to a microsecond, is within 1e-4
+    /// relative of one; else `1_000_000 / (frame time in µs)`.
+    ///
+    /// Idempotent: the rate of a result maps back to the same result, so a motion
+    /// written with [`FrameRate::fps`] and read again keeps its rate. (Checking only
+    /// the unrounded rate was not: 488.8883 fps became 1e6/2045 = 488.9976, which
+    /// read back is within 1e-4 of 489; fuzz/regressions/motion_text/
+    /// bap-frame-rate-not-idempotent.bap.)
     pub fn from_frame_time(frame_time: f64) -> Option<Self> {
         if !(frame_time.is_finite() && frame_time > 0.0) {
             return None;
         }
-        let fps = 1.0 / frame_time;
-        let rounded = fps.round();
-        if rounded >= 1.0 && ((fps - rounded) / rounded).abs() < 1e-4 && rounded <= u32::MAX as f64 {
-            return Some(FrameRate::new(rounded as u32, 1));
+        let near_integer = |fps: f64| {
+            let rounded = fps.round();
+            (rounded >= 1.0 && ((fps - rounded) / rounded).abs() < 1e-4 && rounded <= u32::MAX as f64).then_some(rounded as u32)
+        };
+        if let Some(n) = near_integer(1.0 / frame_time) {
+            return Some(FrameRate::new(n, 1));
         }
         let den = (frame_time * 1e6).round();
         if den < 1.0 || den > u32::MAX as f64 {
             return None;
+        }
+        if let Some(n) = near_integer(1e6 / den) {
+            return Some(FrameRate::new(n, 1));
         }
         Some(FrameRate::new(1_000_000, den as u32))
     }
