@@ -324,8 +324,11 @@ fn finish_bone(b: BoneBlock, file: &str, end_line: usize, degrees: bool) -> Resu
     let direction = b.direction.ok_or_else(|| err(format!("bone `{name}` has no `direction`")))?;
     let length = b.length.ok_or_else(|| err(format!("bone `{name}` has no `length`")))?;
     // The product is formed in f64 and rounded once, so that writing direction and
-    // length from an offset and reading them back gives the same f32 offset.
-    let offset = direction.map(|d| (d * length) as f32);
+    // length from an offset and reading them back gives the same f32 offset. `+ 0.0`
+    // turns a -0.0 (a negative direction times length 0) into +0.0: the writer prints
+    // a zero-length bone as direction 0 0 0, which must read back bit for bit
+    // (fuzz/regressions/motion_text/asf-zero-length-bone-negative-zero.asf).
+    let offset = direction.map(|d| (d * length) as f32 + 0.0);
     if !offset.iter().all(|v| v.is_finite()) {
         return Err(err(format!("bone `{name}`: direction * length is not finite")));
     }
