@@ -248,14 +248,15 @@ fn print_report(r: &Report, o: &EncodeOptions, e: &Encoded) {
         ),
         None => println!("search    none ({})", goal_text(o)),
     }
+    let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
     println!(
-        "params    F = {} (FDF), n_d = {}: {} segments ({} sparse, {} dense), {} anchors",
+        "params    F = {} (FDF), n_d = {}: {} ({} sparse, {} dense), {}",
         r.fdf,
         r.segment_frames,
-        r.segments,
+        plural(r.segments as usize, "segment", "segments"),
         r.sparse_segments,
         r.segments - r.sparse_segments,
-        r.anchors
+        plural(r.anchors as usize, "anchor", "anchors")
     );
     println!("size      {} bytes; raw f32 4mn = {} bytes; ratio {:.4} ({:.1} %)", r.bytes, r.raw_bytes, r.ratio, 100.0 * r.ratio);
     println!("zeros     {:.1} % of the coded differences (dropped or quantized to 0)", 100.0 * r.zero_share);
