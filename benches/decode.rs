@@ -62,14 +62,7 @@ fn case(name: &str, motion: &Motion, settings: Settings, k: f64, want: CodingMod
         zstd.len(),
         raw.len()
     );
-    Case {
-        name: name.into(),
-        values: h.frame_count as usize * h.source_dofs as usize,
-        motion_values: motion.values.len(),
-        sib: sib.bytes,
-        baseline,
-        zstd,
-    }
+    Case { name: name.into(), values: h.frame_count as usize * h.source_dofs as usize, motion_values: motion.values.len(), sib: sib.bytes, baseline, zstd }
 }
 
 fn cases() -> Vec<Case> {

@@ -168,8 +168,7 @@ fn main() {
         let ones = vec![1.0; m.dof_count()];
         let lever: Vec<f64> = dof_sensitivities(m).iter().map(|s| 1.0 / s.max(1e-3)).collect();
         let scales: Vec<f32> = lever.iter().map(|&w| w as f32).collect();
-        let (_, base_lever) =
-            sibap::baseline::search_step(&m.values, m.frame_count(), m.dof_count(), &scales, target, |rec| reference.measure(rec).def);
+        let (_, base_lever) = sibap::baseline::search_step(&m.values, m.frame_count(), m.dof_count(), &scales, target, |rec| reference.measure(rec).def);
         let base_lever = base_lever.bytes.len() as f64;
         let prev = at_def(m, &reference, &ones, Predictor::Previous, target);
         let prev_lever = at_def(m, &reference, &lever, Predictor::Previous, target);

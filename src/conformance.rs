@@ -287,16 +287,7 @@ struct Seg {
 
 impl Seg {
     fn new(first: u32, mode: u8, anchor: Option<Vec<f32>>, table: Vec<f32>, cells: Vec<Vec<Cell>>) -> Seg {
-        Seg {
-            first,
-            rows: cells.len() as u16,
-            mode,
-            flags: anchor.is_some() as u8,
-            table_len: table.len() as u32,
-            anchor,
-            table,
-            cells,
-        }
+        Seg { first, rows: cells.len() as u16, mode, flags: anchor.is_some() as u8, table_len: table.len() as u32, anchor, table, cells }
     }
     /// Offset of the rows inside the payload.
     fn data_at(&self) -> usize {
@@ -602,17 +593,44 @@ fn skel_payload(convention: u8, unit: u8, cm: f32, joints: &[SkJoint]) -> Vec<u8
 fn skel_acclaim6() -> Vec<SkJoint> {
     vec![
         SkJoint { name: "root", parent: 0xFFFF, offset: [0.0; 3], axis: [0.0; 3], order: 0, level: 1, end_site: None, channels: vec![(0, 0), (1, 1), (2, 2)] },
-        SkJoint { name: "lfemur", parent: 0, offset: [1.5, -7.0, 0.25], axis: [0.0, 0.0, 20.0], order: 0, level: 2, end_site: None, channels: vec![(3, 3), (4, 4)] },
+        SkJoint {
+            name: "lfemur",
+            parent: 0,
+            offset: [1.5, -7.0, 0.25],
+            axis: [0.0, 0.0, 20.0],
+            order: 0,
+            level: 2,
+            end_site: None,
+            channels: vec![(3, 3), (4, 4)],
+        },
         SkJoint { name: "ltibia", parent: 1, offset: [0.0, -7.5, 0.0], axis: [0.0, 0.0, 20.0], order: 5, level: 3, end_site: None, channels: vec![(3, 5)] },
     ]
 }
 
 fn skel_bvh6() -> Vec<SkJoint> {
     vec![
-        SkJoint { name: "Hips", parent: 0xFFFF, offset: [0.0, 90.0, 0.0], axis: [0.0; 3], order: 0, level: 1, end_site: None, channels: vec![(0, 0), (1, 1), (2, 2), (5, 3), (3, 4), (4, 5)] },
+        SkJoint {
+            name: "Hips",
+            parent: 0xFFFF,
+            offset: [0.0, 90.0, 0.0],
+            axis: [0.0; 3],
+            order: 0,
+            level: 1,
+            end_site: None,
+            channels: vec![(0, 0), (1, 1), (2, 2), (5, 3), (3, 4), (4, 5)],
+        },
         SkJoint { name: "Spine", parent: 0, offset: [0.0, 10.0, 0.0], axis: [0.0; 3], order: 0, level: 2, end_site: None, channels: vec![] },
         SkJoint { name: "Head", parent: 1, offset: [0.0, 20.0, 1.0], axis: [0.0; 3], order: 0, level: 3, end_site: Some([0.0, 8.5, 0.0]), channels: vec![] },
-        SkJoint { name: "LeftArm", parent: 1, offset: [12.0, 15.0, 0.0], axis: [0.0; 3], order: 0, level: 3, end_site: Some([25.0, 0.0, 0.0]), channels: vec![] },
+        SkJoint {
+            name: "LeftArm",
+            parent: 1,
+            offset: [12.0, 15.0, 0.0],
+            axis: [0.0; 3],
+            order: 0,
+            level: 3,
+            end_site: Some([25.0, 0.0, 0.0]),
+            channels: vec![],
+        },
     ]
 }
 
@@ -742,7 +760,21 @@ fn valid_vectors(b: &mut Builder) {
     b.valid(
         "v-dense-b8-basic",
         "dense segments, b = 8, F = 0, three full segments of n_d = 8 rows, no skel",
-        &["R-SIG-1", "R-CHUNK-1", "R-CHUNK-3", "R-ORDER-1", "R-HEAD-3", "R-HEAD-13", "R-SEG-1", "R-SEG-2", "R-SEG-3", "R-SEG-9", "R-SEG-10", "R-DEC-1", "R-STREAM-1"],
+        &[
+            "R-SIG-1",
+            "R-CHUNK-1",
+            "R-CHUNK-3",
+            "R-ORDER-1",
+            "R-HEAD-3",
+            "R-HEAD-13",
+            "R-SEG-1",
+            "R-SEG-2",
+            "R-SEG-3",
+            "R-SEG-9",
+            "R-SEG-10",
+            "R-DEC-1",
+            "R-STREAM-1",
+        ],
         &base(),
     );
     {
@@ -788,22 +820,42 @@ fn valid_vectors(b: &mut Builder) {
     {
         let head = head_basic(129, 4, 0, 128, 9);
         let segs = gen_segments(&head, 7, |_| dense(512));
-        b.valid("v-dense-b9-full-table", "b = 9 with table_len = 2^9 = 512 exactly (the largest allowed)", &["R-SEG-5", "R-SEG-9"], &Clip { head, skel: None, segs });
+        b.valid(
+            "v-dense-b9-full-table",
+            "b = 9 with table_len = 2^9 = 512 exactly (the largest allowed)",
+            &["R-SEG-5", "R-SEG-9"],
+            &Clip { head, skel: None, segs },
+        );
     }
     {
         let head = head_basic(9, 3, 0, 4, 1);
         let segs = gen_segments(&head, 8, |_| dense(2));
-        b.valid("v-dense-b1", "b = 1, the narrowest index: tables of 2 entries, one byte per index", &["R-HEAD-3", "R-SEG-5"], &Clip { head, skel: None, segs });
+        b.valid(
+            "v-dense-b1",
+            "b = 1, the narrowest index: tables of 2 entries, one byte per index",
+            &["R-HEAD-3", "R-SEG-5"],
+            &Clip { head, skel: None, segs },
+        );
     }
     {
         let head = head_basic(17, 6, 2, 8, 8);
         let segs = gen_segments(&head, 9, |_| dense(10));
-        b.valid("v-dense-fdf-partial", "F = 2 of m = 6: each dense row is two raw f32 values then four indices", &["R-HEAD-8", "R-SEG-8", "R-SEG-10"], &Clip { head, skel: None, segs });
+        b.valid(
+            "v-dense-fdf-partial",
+            "F = 2 of m = 6: each dense row is two raw f32 values then four indices",
+            &["R-HEAD-8", "R-SEG-8", "R-SEG-10"],
+            &Clip { head, skel: None, segs },
+        );
     }
     {
         let head = head_basic(17, 5, 5, 8, 8);
         let segs = gen_segments(&head, 10, |_| dense(0));
-        b.valid("v-dense-fdf-all", "F = m: every coded column is raw f32, tables are empty (L = 0)", &["R-HEAD-8", "R-SEG-5", "R-SEG-8", "R-SEG-10"], &Clip { head, skel: None, segs });
+        b.valid(
+            "v-dense-fdf-all",
+            "F = m: every coded column is raw f32, tables are empty (L = 0)",
+            &["R-HEAD-8", "R-SEG-5", "R-SEG-8", "R-SEG-10"],
+            &Clip { head, skel: None, segs },
+        );
     }
     {
         let head = head_basic(25, 6, 0, 8, 8);
@@ -840,7 +892,12 @@ fn valid_vectors(b: &mut Builder) {
         let head = head_basic(9, 6, 0, 8, 8);
         let cells = vec![vec![Cell::Drop; 6]; 8];
         let segs = vec![Seg::new(1, 1, None, vec![], cells)];
-        b.valid("v-sparse-all-dropped", "a sparse segment whose rows drop every value (empty masks, L = 0): frames repeat", &["R-SEG-12", "R-DEC-1"], &Clip { head, skel: None, segs });
+        b.valid(
+            "v-sparse-all-dropped",
+            "a sparse segment whose rows drop every value (empty masks, L = 0): frames repeat",
+            &["R-SEG-12", "R-DEC-1"],
+            &Clip { head, skel: None, segs },
+        );
     }
     {
         let head = head_basic(33, 6, 1, 8, 8);
@@ -849,7 +906,12 @@ fn valid_vectors(b: &mut Builder) {
     }
     {
         let head = head_basic(1, 6, 0, 8, 8);
-        b.valid("v-one-frame", "n = 1: HEAD, no SEGM, DONE; the output is the initial pose", &["R-HEAD-5", "R-ORDER-5"], &Clip { head, skel: None, segs: vec![] });
+        b.valid(
+            "v-one-frame",
+            "n = 1: HEAD, no SEGM, DONE; the output is the initial pose",
+            &["R-HEAD-5", "R-ORDER-5"],
+            &Clip { head, skel: None, segs: vec![] },
+        );
     }
     {
         let head = head_basic(8, 4, 0, 1, 8);
@@ -864,7 +926,12 @@ fn valid_vectors(b: &mut Builder) {
     {
         let head = head_basic(33, 6, 1, 8, 8);
         let segs = gen_segments(&head, 17, |s| Plan { sparse: s % 2 == 1, anchor: true, table_len: 7, drop: 40 });
-        b.valid("v-anchor-every", "every segment anchored with the pose a decoder holds there (dense and sparse)", &["R-SEG-4", "R-SEG-6", "R-SEG-10", "R-SEG-12"], &Clip { head, skel: None, segs });
+        b.valid(
+            "v-anchor-every",
+            "every segment anchored with the pose a decoder holds there (dense and sparse)",
+            &["R-SEG-4", "R-SEG-6", "R-SEG-10", "R-SEG-12"],
+            &Clip { head, skel: None, segs },
+        );
     }
     {
         let head = head_basic(25, 6, 0, 8, 8);
@@ -897,12 +964,7 @@ fn valid_vectors(b: &mut Builder) {
         let head = Head::new(0, 8, 9, 6, (0..6).collect(), 0, 8, pose(6, 96));
         let segs = gen_segments(&head, 27, |_| dense(5));
         let clip = Clip { head, skel: Some(skel_payload(0, 0, -0.0, &skel_bvh6())), segs };
-        b.valid(
-            "v-skel-cm-negative-zero",
-            "skel cm_per_unit -0.0: read as 0 (unknown units), like +0.0",
-            &["R-SKEL-1"],
-            &clip,
-        );
+        b.valid("v-skel-cm-negative-zero", "skel cm_per_unit -0.0: read as 0 (unknown units), like +0.0", &["R-SKEL-1"], &clip);
     }
     {
         let head = Head::new(0, 8, 1, 6, (0..6).collect(), 0, 8, pose(6, 97));
@@ -1045,7 +1107,12 @@ fn valid_vectors(b: &mut Builder) {
         // of them a repeated value.
         segs[1].table.extend_from_slice(&[100.0, 200.0, 100.0]);
         segs[1].table_len += 3;
-        b.valid("v-table-unused", "a table with entries no index uses, one value repeated: valid (the validator warns)", &["R-SEG-5", "R-SEG-10"], &Clip { head, skel: None, segs });
+        b.valid(
+            "v-table-unused",
+            "a table with entries no index uses, one value repeated: valid (the validator warns)",
+            &["R-SEG-5", "R-SEG-10"],
+            &Clip { head, skel: None, segs },
+        );
     }
 }
 
@@ -1164,7 +1231,13 @@ fn invalid_framing(b: &mut Builder) {
     trunc(b, "x-trunc-head-crc", "inside HEAD's CRC", &["R-CHUNK-4"], f.crc_at(0) as usize + 2);
     trunc(b, "x-trunc-after-head", "after HEAD, before any SEGM", &["R-ORDER-6", "R-CHUNK-4"], f.at(1) as usize);
     trunc(b, "x-trunc-segm-framing", "inside the first SEGM's length/type", &["R-CHUNK-4"], f.at(1) as usize + 6);
-    trunc(b, "x-trunc-segm-payload", "inside the second SEGM's payload (the first segment's frames are already output)", &["R-CHUNK-4", "R-STREAM-1"], f.payload_at(2) as usize + 40);
+    trunc(
+        b,
+        "x-trunc-segm-payload",
+        "inside the second SEGM's payload (the first segment's frames are already output)",
+        &["R-CHUNK-4", "R-STREAM-1"],
+        f.payload_at(2) as usize + 40,
+    );
     trunc(b, "x-trunc-segm-crc", "inside the last SEGM's CRC", &["R-CHUNK-4", "R-STREAM-1"], f.crc_at(3) as usize + 3);
     trunc(b, "x-trunc-before-done", "after the last SEGM, where DONE should start", &["R-ORDER-6", "R-STREAM-1"], f.at(4) as usize);
     trunc(b, "x-trunc-done", "inside DONE (its CRC)", &["R-CHUNK-4", "R-ORDER-6"], f.end() as usize - 1);
@@ -1176,7 +1249,14 @@ fn invalid_framing(b: &mut Builder) {
         let mut g2 = f.clone();
         g2.chunks.insert(2, Chunk::new(*b"note", vec![0x55; 40]));
         let len = g2.payload_at(2) as usize + 10;
-        b.invalid("x-trunc-ancillary", "input ends inside an unknown ancillary chunk", &["R-CHUNK-4", "R-ORDER-4"], g2.bytes()[..len].to_vec(), ErrorCode::Truncated, len as u64);
+        b.invalid(
+            "x-trunc-ancillary",
+            "input ends inside an unknown ancillary chunk",
+            &["R-CHUNK-4", "R-ORDER-4"],
+            g2.bytes()[..len].to_vec(),
+            ErrorCode::Truncated,
+            len as u64,
+        );
     }
 
     // --- chunk type (R-CHUNK-1)
@@ -1215,7 +1295,14 @@ fn invalid_framing(b: &mut Builder) {
         crc_vec(b, "x-crc-head", "HEAD's CRC has one bit flipped", &g, 0);
         let mut g = f.clone();
         g.chunks[2].crc = Some(f.chunks[2].crc_value() ^ 0x8000_0000);
-        b.invalid_file("x-crc-segm", "the second SEGM's CRC has its top bit flipped (frames of segment 0 are already output)", &["R-CHUNK-3", "R-STREAM-1"], &g, ErrorCode::BadCrc, g.crc_at(2));
+        b.invalid_file(
+            "x-crc-segm",
+            "the second SEGM's CRC has its top bit flipped (frames of segment 0 are already output)",
+            &["R-CHUNK-3", "R-STREAM-1"],
+            &g,
+            ErrorCode::BadCrc,
+            g.crc_at(2),
+        );
         let mut g = f.clone();
         let mut p = g.chunks[1].payload.clone();
         p[20] ^= 0x10;
@@ -1256,7 +1343,14 @@ fn invalid_framing(b: &mut Builder) {
         b.invalid_file("x-nohead-ancillary-first", "an ancillary chunk before HEAD", &["R-ORDER-1", "R-ORDER-4"], &g, ErrorCode::MissingHeader, 8);
         let mut g = f.clone();
         g.chunks.insert(0, Chunk::new(*b"ABCD", vec![]));
-        b.invalid_file("x-nohead-critical-first", "an unknown critical chunk before HEAD: MISSING_HEADER (R-ORDER-1 comes first)", &["R-ORDER-1", "R-ORDER-7"], &g, ErrorCode::MissingHeader, 8);
+        b.invalid_file(
+            "x-nohead-critical-first",
+            "an unknown critical chunk before HEAD: MISSING_HEADER (R-ORDER-1 comes first)",
+            &["R-ORDER-1", "R-ORDER-7"],
+            &g,
+            ErrorCode::MissingHeader,
+            8,
+        );
         let mut g = f.clone();
         g.chunks.insert(0, Chunk::new(*b"skel", skel_payload(1, 0, 1.0, &skel_acclaim6())));
         b.invalid_file("x-nohead-skel-first", "skel before HEAD", &["R-ORDER-1"], &g, ErrorCode::MissingHeader, 8);
@@ -1277,7 +1371,14 @@ fn invalid_framing(b: &mut Builder) {
         b.invalid_file("x-duphead-adjacent", "HEAD twice in a row", &["R-ORDER-2"], &g, ErrorCode::DuplicateHeader, f.at(1));
         let mut g = f.clone();
         g.chunks.insert(3, f.chunks[0].clone());
-        b.invalid_file("x-duphead-mid", "a second HEAD between segments (frames of two segments are output first)", &["R-ORDER-2", "R-STREAM-1"], &g, ErrorCode::DuplicateHeader, f.at(3));
+        b.invalid_file(
+            "x-duphead-mid",
+            "a second HEAD between segments (frames of two segments are output first)",
+            &["R-ORDER-2", "R-STREAM-1"],
+            &g,
+            ErrorCode::DuplicateHeader,
+            f.at(3),
+        );
 
         let sk = skel_payload(1, 0, 1.0, &skel_acclaim6());
         let mut g = f.clone();
@@ -1293,20 +1394,55 @@ fn invalid_framing(b: &mut Builder) {
 
         let mut g = f.clone();
         g.chunks.insert(2, Chunk::new(*b"XTRA", vec![1, 2, 3]));
-        b.invalid_file("x-critical-unknown", "an unknown critical chunk XTRA between segments", &["R-ORDER-4", "R-CHUNK-5"], &g, ErrorCode::UnknownCriticalChunk, f.at(2));
+        b.invalid_file(
+            "x-critical-unknown",
+            "an unknown critical chunk XTRA between segments",
+            &["R-ORDER-4", "R-CHUNK-5"],
+            &g,
+            ErrorCode::UnknownCriticalChunk,
+            f.at(2),
+        );
         let mut g = f.clone();
         g.chunks.insert(1, Chunk::new(*b"Segm", f.chunks[1].payload.clone()));
-        b.invalid_file("x-critical-case-segm", "a chunk typed Segm (critical, unknown: only SEGM is a segment)", &["R-ORDER-4", "R-CHUNK-5"], &g, ErrorCode::UnknownCriticalChunk, f.at(1));
+        b.invalid_file(
+            "x-critical-case-segm",
+            "a chunk typed Segm (critical, unknown: only SEGM is a segment)",
+            &["R-ORDER-4", "R-CHUNK-5"],
+            &g,
+            ErrorCode::UnknownCriticalChunk,
+            f.at(1),
+        );
         let mut g = f.clone();
         g.chunks.insert(1, Chunk::new(*b"SKEL", skel_payload(1, 0, 1.0, &skel_acclaim6())));
-        b.invalid_file("x-critical-skel-upper", "a chunk typed SKEL: uppercase first letter makes it critical and unknown", &["R-ORDER-4", "R-CHUNK-5"], &g, ErrorCode::UnknownCriticalChunk, f.at(1));
+        b.invalid_file(
+            "x-critical-skel-upper",
+            "a chunk typed SKEL: uppercase first letter makes it critical and unknown",
+            &["R-ORDER-4", "R-CHUNK-5"],
+            &g,
+            ErrorCode::UnknownCriticalChunk,
+            f.at(1),
+        );
         let mut g = f.clone();
         g.chunks.insert(4, Chunk::new(*b"DONe", vec![]));
-        b.invalid_file("x-critical-before-done", "an unknown critical chunk DONe after the last segment", &["R-ORDER-4", "R-CHUNK-5"], &g, ErrorCode::UnknownCriticalChunk, f.at(4));
+        b.invalid_file(
+            "x-critical-before-done",
+            "an unknown critical chunk DONe after the last segment",
+            &["R-ORDER-4", "R-CHUNK-5"],
+            &g,
+            ErrorCode::UnknownCriticalChunk,
+            f.at(4),
+        );
 
         let mut g = f.clone();
         g.chunks.remove(3);
-        b.invalid_file("x-frames-missing-last-segm", "DONE after 17 of 25 frames (last SEGM missing)", &["R-ORDER-5", "R-STREAM-1"], &g, ErrorCode::FrameCount, g.at(3));
+        b.invalid_file(
+            "x-frames-missing-last-segm",
+            "DONE after 17 of 25 frames (last SEGM missing)",
+            &["R-ORDER-5", "R-STREAM-1"],
+            &g,
+            ErrorCode::FrameCount,
+            g.at(3),
+        );
         let mut g = f.clone();
         g.chunks.drain(1..4);
         b.invalid_file("x-frames-no-segm", "n = 25 but no SEGM at all", &["R-ORDER-5"], &g, ErrorCode::FrameCount, g.at(1));
@@ -1383,7 +1519,15 @@ fn invalid_head(b: &mut Builder) {
     field(b, "x-field-rate-den-0", "rate_den 0", &["R-HEAD-4"], &|p| set_u32(p, 8, 0), ErrorCode::BadField, 8);
     field(b, "x-field-frame-count-0", "frame_count 0", &["R-HEAD-5"], &|p| set_u32(p, 12, 0), ErrorCode::BadField, 12);
     field(b, "x-field-source-dofs-0", "source_dofs 0", &["R-HEAD-6"], &|p| set_u16(p, 16, 0), ErrorCode::BadField, 16);
-    field(b, "x-field-coded-gt-source", "coded_dofs 7 > source_dofs 6 with a payload sized for 6: BAD_FIELD at coded_dofs (not BAD_DOF_MASK, not BAD_LENGTH)", &["R-HEAD-7", "R-ORDER-7"], &|p| set_u16(p, 18, 7), ErrorCode::BadField, 18);
+    field(
+        b,
+        "x-field-coded-gt-source",
+        "coded_dofs 7 > source_dofs 6 with a payload sized for 6: BAD_FIELD at coded_dofs (not BAD_DOF_MASK, not BAD_LENGTH)",
+        &["R-HEAD-7", "R-ORDER-7"],
+        &|p| set_u16(p, 18, 7),
+        ErrorCode::BadField,
+        18,
+    );
     field(b, "x-field-fdf-gt-coded", "fdf 7 > coded_dofs 6", &["R-HEAD-8"], &|p| set_u16(p, 20, 7), ErrorCode::BadField, 20);
     field(b, "x-field-segment-frames-0", "segment_frames 0", &["R-HEAD-9"], &|p| set_u16(p, 22, 0), ErrorCode::BadField, 22);
     field(
@@ -1401,7 +1545,14 @@ fn invalid_head(b: &mut Builder) {
     {
         // Profile 1 allows at most 296 source DOFs.
         let head = Head::new(1, 8, 1, 297, vec![0], 0, 1, vec![0.0; 297]);
-        b.invalid_file("x-field-mpeg4-297-dofs", "profile 1 with source_dofs 297", &["R-HEAD-6", "R-HEAD-2"], &head_only(head.payload()), ErrorCode::BadField, 16 + 16);
+        b.invalid_file(
+            "x-field-mpeg4-297-dofs",
+            "profile 1 with source_dofs 297",
+            &["R-HEAD-6", "R-HEAD-2"],
+            &head_only(head.payload()),
+            ErrorCode::BadField,
+            16 + 16,
+        );
     }
     field(b, "x-length-head-short", "a HEAD payload of 23 bytes (shorter than its fixed part)", &["R-HEAD-13"], &|p| p.truncate(23), ErrorCode::BadLength, 0);
     field(
@@ -1458,8 +1609,24 @@ fn invalid_head(b: &mut Builder) {
     }
     // initial pose (R-HEAD-12)
     let pose_at = clip.head.pose_at();
-    field(b, "x-nonfinite-pose-nan", "initial_pose[2] is a quiet NaN", &["R-HEAD-12", "R-FINITE-1"], &|p| set_f32(p, pose_at + 8, f32::NAN), ErrorCode::NonFinite, (pose_at + 8) as u64);
-    field(b, "x-nonfinite-pose-inf", "initial_pose[5] is +infinity", &["R-HEAD-12", "R-FINITE-1"], &|p| set_f32(p, pose_at + 20, f32::INFINITY), ErrorCode::NonFinite, (pose_at + 20) as u64);
+    field(
+        b,
+        "x-nonfinite-pose-nan",
+        "initial_pose[2] is a quiet NaN",
+        &["R-HEAD-12", "R-FINITE-1"],
+        &|p| set_f32(p, pose_at + 8, f32::NAN),
+        ErrorCode::NonFinite,
+        (pose_at + 8) as u64,
+    );
+    field(
+        b,
+        "x-nonfinite-pose-inf",
+        "initial_pose[5] is +infinity",
+        &["R-HEAD-12", "R-FINITE-1"],
+        &|p| set_f32(p, pose_at + 20, f32::INFINITY),
+        ErrorCode::NonFinite,
+        (pose_at + 20) as u64,
+    );
     field(
         b,
         "x-nonfinite-pose-snan",
@@ -1535,7 +1702,14 @@ fn invalid_segments(b: &mut Builder) {
         b.invalid_file("x-segorder-repeated", "the first segment repeated", &["R-SEG-1", "R-STREAM-1"], &g, ErrorCode::SegmentOrder, f.payload_at(2));
         let mut g = f.clone();
         g.chunks.remove(2);
-        b.invalid_file("x-segorder-gap", "the second segment missing: the third arrives with first_frame 17", &["R-SEG-1"], &g, ErrorCode::SegmentOrder, g.payload_at(2));
+        b.invalid_file(
+            "x-segorder-gap",
+            "the second segment missing: the third arrives with first_frame 17",
+            &["R-SEG-1"],
+            &g,
+            ErrorCode::SegmentOrder,
+            g.payload_at(2),
+        );
         let mut g = f.clone();
         g.chunks.swap(2, 3);
         b.invalid_file("x-segorder-swapped", "segments 1 and 2 swapped", &["R-SEG-1"], &g, ErrorCode::SegmentOrder, g.payload_at(2));
@@ -1545,14 +1719,28 @@ fn invalid_segments(b: &mut Builder) {
         extra.rows = 1;
         extra.cells.truncate(1);
         g.chunks.insert(4, Chunk::new(SEGM, extra.payload(&clip.head)));
-        b.invalid_file("x-segorder-past-end", "an extra segment with first_frame 25 = n, after all frames", &["R-SEG-1"], &g, ErrorCode::SegmentOrder, g.payload_at(4));
+        b.invalid_file(
+            "x-segorder-past-end",
+            "an extra segment with first_frame 25 = n, after all frames",
+            &["R-SEG-1"],
+            &g,
+            ErrorCode::SegmentOrder,
+            g.payload_at(4),
+        );
         let one = Clip { head: head_basic(1, 6, 0, 8, 8), skel: None, segs: vec![] };
         let mut g = one.file();
         let mut s = clip.segs[0].clone();
         s.rows = 0;
         s.cells.clear();
         g.chunks.insert(1, Chunk::new(SEGM, s.payload(&one.head)));
-        b.invalid_file("x-segorder-one-frame", "a SEGM (first_frame 1) in a file with n = 1", &["R-SEG-1", "R-HEAD-5"], &g, ErrorCode::SegmentOrder, g.payload_at(1));
+        b.invalid_file(
+            "x-segorder-one-frame",
+            "a SEGM (first_frame 1) in a file with n = 1",
+            &["R-SEG-1", "R-HEAD-5"],
+            &g,
+            ErrorCode::SegmentOrder,
+            g.payload_at(1),
+        );
     }
     // BAD_ROW_COUNT (R-SEG-2)
     seg(b, "x-rows-short", "row_count 7 for a full segment of n_d = 8", &["R-SEG-2"], 1, &|p| set_u16(p, 4, 7), ErrorCode::BadRowCount, 4);
@@ -1563,7 +1751,14 @@ fn invalid_segments(b: &mut Builder) {
         let short = Clip { head, skel: None, segs };
         let mut g = short.file();
         set_u16(&mut g.chunks[4].payload, 4, 8);
-        b.invalid_file("x-rows-last-full", "the short last segment (5 rows) claims 8 rows", &["R-SEG-2", "R-STREAM-1"], &g, ErrorCode::BadRowCount, g.payload_at(4) + 4);
+        b.invalid_file(
+            "x-rows-last-full",
+            "the short last segment (5 rows) claims 8 rows",
+            &["R-SEG-2", "R-STREAM-1"],
+            &g,
+            ErrorCode::BadRowCount,
+            g.payload_at(4) + 4,
+        );
     }
     // UNKNOWN_CODING_MODE (R-SEG-3)
     seg(b, "x-mode-2", "coding mode 2", &["R-SEG-3"], 2, &|p| p[6] = 2, ErrorCode::UnknownCodingMode, 6);
@@ -1573,7 +1768,16 @@ fn invalid_segments(b: &mut Builder) {
     seg(b, "x-field-flags-high", "segment flags 0x81 (anchor plus reserved bit 7)", &["R-SEG-4"], 3, &|p| p[7] = 0x81, ErrorCode::BadField, 7);
     // BAD_TABLE_LEN (R-SEG-5)
     seg(b, "x-tablelen-257", "table_len 257 with b = 8", &["R-SEG-5"], 1, &|p| set_u32(p, 8, 257), ErrorCode::BadTableLen, 8);
-    seg(b, "x-tablelen-huge", "table_len 0xFFFFFFFF (must not be used to size anything)", &["R-SEG-5", "R-LIMIT-1"], 1, &|p| set_u32(p, 8, u32::MAX), ErrorCode::BadTableLen, 8);
+    seg(
+        b,
+        "x-tablelen-huge",
+        "table_len 0xFFFFFFFF (must not be used to size anything)",
+        &["R-SEG-5", "R-LIMIT-1"],
+        1,
+        &|p| set_u32(p, 8, u32::MAX),
+        ErrorCode::BadTableLen,
+        8,
+    );
     {
         let head = head_basic(9, 3, 0, 4, 1);
         let segs = gen_segments(&head, 8, |_| dense(2));
@@ -1584,9 +1788,18 @@ fn invalid_segments(b: &mut Builder) {
     // BAD_LENGTH (R-SEG-10, R-SEG-12)
     seg(b, "x-length-segm-short", "a SEGM payload of 11 bytes", &["R-SEG-10"], 1, &|p| p.truncate(11), ErrorCode::BadLength, 0);
     seg(b, "x-length-dense-long", "a dense payload one byte longer than its fields say", &["R-SEG-10"], 1, &|p| p.push(0), ErrorCode::BadLength, 0);
-    seg(b, "x-length-dense-short", "a dense payload one byte shorter than its fields say", &["R-SEG-10"], 2, &|p| {
-        p.pop();
-    }, ErrorCode::BadLength, 0);
+    seg(
+        b,
+        "x-length-dense-short",
+        "a dense payload one byte shorter than its fields say",
+        &["R-SEG-10"],
+        2,
+        &|p| {
+            p.pop();
+        },
+        ErrorCode::BadLength,
+        0,
+    );
     seg(
         b,
         "x-length-dense-table-len",
@@ -1601,7 +1814,14 @@ fn invalid_segments(b: &mut Builder) {
         let mut g = f.clone();
         let p = &mut g.chunks[1].payload;
         p[7] = 1; // claims an anchor that is not there
-        b.invalid_file("x-length-dense-anchor-flag", "anchor flag set without anchor bytes", &["R-SEG-10", "R-SEG-4"], &g, ErrorCode::BadLength, f.payload_at(1));
+        b.invalid_file(
+            "x-length-dense-anchor-flag",
+            "anchor flag set without anchor bytes",
+            &["R-SEG-10", "R-SEG-4"],
+            &g,
+            ErrorCode::BadLength,
+            f.payload_at(1),
+        );
     }
     let sp = base_sparse();
     let sf = sp.file();
@@ -1612,10 +1832,28 @@ fn invalid_segments(b: &mut Builder) {
     };
     let s0 = &sp.segs[0];
     let data0 = s0.data_at();
-    sparse_seg(b, "x-length-sparse-trailing", "a sparse payload with one byte after its last row", &["R-SEG-12"], 1, &|p| p.push(0), ErrorCode::BadLength, sf.chunks[1].payload.len() as u64);
-    sparse_seg(b, "x-length-sparse-row-past-end", "the last sparse row runs past the payload end (last byte cut)", &["R-SEG-12"], 2, &|p| {
-        p.pop();
-    }, ErrorCode::BadLength, 0);
+    sparse_seg(
+        b,
+        "x-length-sparse-trailing",
+        "a sparse payload with one byte after its last row",
+        &["R-SEG-12"],
+        1,
+        &|p| p.push(0),
+        ErrorCode::BadLength,
+        sf.chunks[1].payload.len() as u64,
+    );
+    sparse_seg(
+        b,
+        "x-length-sparse-row-past-end",
+        "the last sparse row runs past the payload end (last byte cut)",
+        &["R-SEG-12"],
+        2,
+        &|p| {
+            p.pop();
+        },
+        ErrorCode::BadLength,
+        0,
+    );
     sparse_seg(
         b,
         "x-length-sparse-minimum",
@@ -1649,7 +1887,8 @@ fn invalid_segments(b: &mut Builder) {
     {
         // The last row of a segment gets every mask bit set: it now claims more
         // values than the payload holds.
-        let (i, seg) = sp.segs.iter().enumerate().find(|(_, s)| s.cells.last().is_some_and(|r| r.contains(&Cell::Drop))).expect("a last row with a dropped value");
+        let (i, seg) =
+            sp.segs.iter().enumerate().find(|(_, s)| s.cells.last().is_some_and(|r| r.contains(&Cell::Drop))).expect("a last row with a dropped value");
         let last = seg.cells.last().expect("rows");
         let value_bytes: usize = last.iter().enumerate().filter(|(_, c)| **c != Cell::Drop).map(|(j, _)| if j < 2 { 4 } else { 1 }).sum();
         let mut g = sf.clone();
@@ -1673,7 +1912,14 @@ fn invalid_segments(b: &mut Builder) {
         let mut g = c.file();
         let data = c.segs[0].data_at();
         g.chunks[1].payload[data + 1] |= 0x80; // bit 15 of an 11-bit mask
-        b.invalid_file("x-field-row-mask-padding", "a sparse row mask (m = 11) with padding bit 15 set (reported at the mask's first byte)", &["R-SEG-11"], &g, ErrorCode::BadField, g.payload_at(1) + data as u64);
+        b.invalid_file(
+            "x-field-row-mask-padding",
+            "a sparse row mask (m = 11) with padding bit 15 set (reported at the mask's first byte)",
+            &["R-SEG-11"],
+            &g,
+            ErrorCode::BadField,
+            g.payload_at(1) + data as u64,
+        );
     }
     {
         // The last row of the first segment: padding bits set and too few bytes.
@@ -1704,16 +1950,37 @@ fn invalid_segments(b: &mut Builder) {
         let g0 = c.file();
         let mut g = g0.clone();
         set_f32(&mut g.chunks[2].payload, 12 + 4 * 3, f32::NAN);
-        b.invalid_file("x-nonfinite-anchor", "anchor[3] of the second segment is NaN", &["R-SEG-6", "R-FINITE-1", "R-STREAM-1"], &g, ErrorCode::NonFinite, g.payload_at(2) + 24);
+        b.invalid_file(
+            "x-nonfinite-anchor",
+            "anchor[3] of the second segment is NaN",
+            &["R-SEG-6", "R-FINITE-1", "R-STREAM-1"],
+            &g,
+            ErrorCode::NonFinite,
+            g.payload_at(2) + 24,
+        );
         let mut g = g0.clone();
         let t = c.segs[1].table_at();
         set_f32(&mut g.chunks[2].payload, t + 4 * 5, f32::NEG_INFINITY);
-        b.invalid_file("x-nonfinite-table", "table entry 5 of the second segment is -infinity", &["R-SEG-7", "R-FINITE-1"], &g, ErrorCode::NonFinite, g.payload_at(2) + (t + 20) as u64);
+        b.invalid_file(
+            "x-nonfinite-table",
+            "table entry 5 of the second segment is -infinity",
+            &["R-SEG-7", "R-FINITE-1"],
+            &g,
+            ErrorCode::NonFinite,
+            g.payload_at(2) + (t + 20) as u64,
+        );
         let mut g = g0.clone();
         let d = c.segs[0].data_at();
         let row_len = 4 * 2 + 4;
         set_f32(&mut g.chunks[1].payload, d + 3 * row_len + 4, f32::NAN);
-        b.invalid_file("x-nonfinite-dense-float", "a float column value (row 3, column 1) of a dense segment is NaN", &["R-SEG-8", "R-FINITE-1"], &g, ErrorCode::NonFinite, g.payload_at(1) + (d + 3 * row_len + 4) as u64);
+        b.invalid_file(
+            "x-nonfinite-dense-float",
+            "a float column value (row 3, column 1) of a dense segment is NaN",
+            &["R-SEG-8", "R-FINITE-1"],
+            &g,
+            ErrorCode::NonFinite,
+            g.payload_at(1) + (d + 3 * row_len + 4) as u64,
+        );
         // Sparse: find the first row whose column 0 is present.
         let s2 = &c.segs[2];
         let mut q = s2.data_at();
@@ -1741,20 +2008,52 @@ fn invalid_segments(b: &mut Builder) {
     // INDEX_OUT_OF_RANGE (R-SEG-9)
     {
         let d = clip.segs[0].data_at();
-        seg(b, "x-index-dense-equal", "a dense index equal to table_len (16)", &["R-SEG-9"], 1, &|p| p[d + 6 * 2 + 3] = 16, ErrorCode::IndexOutOfRange, (d + 15) as u64);
-        seg(b, "x-index-dense-255", "a dense index 255 into a 16-entry table", &["R-SEG-9"], 3, &|p| p[d + 6 * 7 + 5] = 255, ErrorCode::IndexOutOfRange, (d + 47) as u64);
+        seg(
+            b,
+            "x-index-dense-equal",
+            "a dense index equal to table_len (16)",
+            &["R-SEG-9"],
+            1,
+            &|p| p[d + 6 * 2 + 3] = 16,
+            ErrorCode::IndexOutOfRange,
+            (d + 15) as u64,
+        );
+        seg(
+            b,
+            "x-index-dense-255",
+            "a dense index 255 into a 16-entry table",
+            &["R-SEG-9"],
+            3,
+            &|p| p[d + 6 * 7 + 5] = 255,
+            ErrorCode::IndexOutOfRange,
+            (d + 47) as u64,
+        );
         let head = head_basic(76, 4, 0, 75, 12);
         let segs = gen_segments(&head, 5, |_| dense(300));
         let c = Clip { head, skel: None, segs };
         let mut g = c.file();
         let d = c.segs[0].data_at();
         set_u16(&mut g.chunks[1].payload, d + 2 * 5, 300);
-        b.invalid_file("x-index-b12", "a two-byte index 300 into a 300-entry table (b = 12)", &["R-SEG-9"], &g, ErrorCode::IndexOutOfRange, g.payload_at(1) + (d + 10) as u64);
+        b.invalid_file(
+            "x-index-b12",
+            "a two-byte index 300 into a 300-entry table (b = 12)",
+            &["R-SEG-9"],
+            &g,
+            ErrorCode::IndexOutOfRange,
+            g.payload_at(1) + (d + 10) as u64,
+        );
         let mut c2 = clip.clone();
         c2.segs[1].table.clear();
         c2.segs[1].table_len = 0;
         let g = c2.file();
-        b.invalid_file("x-index-empty-table", "L = 0 while indices are present (every index is out of range)", &["R-SEG-9", "R-SEG-5"], &g, ErrorCode::IndexOutOfRange, g.payload_at(2) + 12);
+        b.invalid_file(
+            "x-index-empty-table",
+            "L = 0 while indices are present (every index is out of range)",
+            &["R-SEG-9", "R-SEG-5"],
+            &g,
+            ErrorCode::IndexOutOfRange,
+            g.payload_at(2) + 12,
+        );
         // Sparse: the first index of the first row that has one.
         let s0 = &sp.segs[0];
         let mut q = s0.data_at();
@@ -1779,7 +2078,13 @@ fn invalid_segments(b: &mut Builder) {
         let head = Head::new(0, 8, 9, 2, vec![0, 1], 0, 4, vec![0.0, max]);
         let ok = Seg::new(1, 0, None, vec![1.0, -1.0], vec![vec![Cell::I(0), Cell::I(1)]; 4]);
         // MAX + 2^103 is a tie between MAX and 2^128 and rounds to even: infinity.
-        let tie = Seg::new(5, 0, None, vec![2f32.powi(103), 0.0], vec![vec![Cell::I(1), Cell::I(1)], vec![Cell::I(1), Cell::I(0)], vec![Cell::I(1), Cell::I(1)], vec![Cell::I(1), Cell::I(1)]]);
+        let tie = Seg::new(
+            5,
+            0,
+            None,
+            vec![2f32.powi(103), 0.0],
+            vec![vec![Cell::I(1), Cell::I(1)], vec![Cell::I(1), Cell::I(0)], vec![Cell::I(1), Cell::I(1)], vec![Cell::I(1), Cell::I(1)]],
+        );
         let c = Clip { head: head.clone(), skel: None, segs: vec![ok.clone(), tie] };
         assert_eq!(c.frames(), Err(1));
         let g = c.file();
@@ -1791,7 +2096,13 @@ fn invalid_segments(b: &mut Builder) {
             ErrorCode::Overflow,
             g.at(2),
         );
-        let back = Seg::new(5, 0, None, vec![max, -max, 0.0], vec![vec![Cell::I(2), Cell::I(0)], vec![Cell::I(2), Cell::I(1)], vec![Cell::I(2), Cell::I(1)], vec![Cell::I(2), Cell::I(2)]]);
+        let back = Seg::new(
+            5,
+            0,
+            None,
+            vec![max, -max, 0.0],
+            vec![vec![Cell::I(2), Cell::I(0)], vec![Cell::I(2), Cell::I(1)], vec![Cell::I(2), Cell::I(1)], vec![Cell::I(2), Cell::I(2)]],
+        );
         let c = Clip { head: head.clone(), skel: None, segs: vec![ok.clone(), back] };
         assert_eq!(c.frames(), Err(1));
         let g = c.file();
@@ -1803,7 +2114,8 @@ fn invalid_segments(b: &mut Builder) {
             ErrorCode::Overflow,
             g.at(2),
         );
-        let mut c = Clip { head: head.clone(), skel: None, segs: vec![ok.clone(), Seg::new(5, 0, None, vec![max, 0.0], vec![vec![Cell::I(0), Cell::I(0)]; 4])] };
+        let mut c =
+            Clip { head: head.clone(), skel: None, segs: vec![ok.clone(), Seg::new(5, 0, None, vec![max, 0.0], vec![vec![Cell::I(0), Cell::I(0)]; 4])] };
         c.segs[1].cells[3][1] = Cell::I(2);
         let g = c.file();
         let d = c.segs[1].data_at() + 7;
@@ -1816,11 +2128,24 @@ fn invalid_segments(b: &mut Builder) {
             g.payload_at(2) + d as u64,
         );
         let head3 = Head::new(0, 8, 5, 2, vec![1, 0], 2, 4, vec![-max, 0.0]);
-        let neg = Seg::new(1, 1, None, vec![], vec![vec![Cell::Drop, Cell::F(-max)], vec![Cell::F(max), Cell::Drop], vec![Cell::Drop, Cell::F(-max)], vec![Cell::F(-max), Cell::Drop]]);
+        let neg = Seg::new(
+            1,
+            1,
+            None,
+            vec![],
+            vec![vec![Cell::Drop, Cell::F(-max)], vec![Cell::F(max), Cell::Drop], vec![Cell::Drop, Cell::F(-max)], vec![Cell::F(-max), Cell::Drop]],
+        );
         let c = Clip { head: head3, skel: None, segs: vec![neg] };
         assert_eq!(c.frames(), Err(0));
         let g = c.file();
-        b.invalid_file("x-overflow-negative", "sparse float columns drive a value to -infinity in the first segment", &["R-DEC-2"], &g, ErrorCode::Overflow, g.at(1));
+        b.invalid_file(
+            "x-overflow-negative",
+            "sparse float columns drive a value to -infinity in the first segment",
+            &["R-DEC-2"],
+            &g,
+            ErrorCode::Overflow,
+            g.at(1),
+        );
     }
 }
 
@@ -1845,19 +2170,40 @@ fn invalid_skel(b: &mut Builder) {
     };
     skel_vec(b, "x-skel-convention", "skel convention 2", with(&|p| p[0] = 2), ErrorCode::BadSkeleton, 0);
     skel_vec(b, "x-skel-angle-unit", "skel angle_unit 2", with(&|p| p[1] = 2), ErrorCode::BadSkeleton, 1);
-    skel_vec(b, "x-skel-joint-count-0", "skel joint_count 0 (payload otherwise empty)", with(&|p| {
-        set_u16(p, 2, 0);
-        p.truncate(8);
-    }), ErrorCode::BadSkeleton, 2);
+    skel_vec(
+        b,
+        "x-skel-joint-count-0",
+        "skel joint_count 0 (payload otherwise empty)",
+        with(&|p| {
+            set_u16(p, 2, 0);
+            p.truncate(8);
+        }),
+        ErrorCode::BadSkeleton,
+        2,
+    );
     skel_vec(b, "x-skel-cm-negative", "skel cm_per_unit -1", with(&|p| set_f32(p, 4, -1.0)), ErrorCode::BadSkeleton, 4);
     skel_vec(b, "x-skel-cm-nan", "skel cm_per_unit NaN", with(&|p| set_f32(p, 4, f32::NAN)), ErrorCode::BadSkeleton, 4);
-    skel_vec(b, "x-skel-name-empty", "joint 1 with name_len 0", with(&|p| {
-        p[j1] = 0;
-        p.drain(j1 + 1..j1 + 7);
-    }), ErrorCode::BadSkeleton, j1 as u64);
+    skel_vec(
+        b,
+        "x-skel-name-empty",
+        "joint 1 with name_len 0",
+        with(&|p| {
+            p[j1] = 0;
+            p.drain(j1 + 1..j1 + 7);
+        }),
+        ErrorCode::BadSkeleton,
+        j1 as u64,
+    );
     skel_vec(b, "x-skel-name-utf8", "joint 0's name is not UTF-8", with(&|p| p[9] = 0xFF), ErrorCode::BadSkeleton, 9);
     skel_vec(b, "x-skel-root-parent", "joint 0's parent is 0 instead of 0xFFFF", with(&|p| set_u16(p, 13, 0)), ErrorCode::BadSkeleton, 13);
-    skel_vec(b, "x-skel-parent-forward", "joint 1's parent is itself (not an earlier joint)", with(&|p| set_u16(p, j1 + 7, 1)), ErrorCode::BadSkeleton, (j1 + 7) as u64);
+    skel_vec(
+        b,
+        "x-skel-parent-forward",
+        "joint 1's parent is itself (not an earlier joint)",
+        with(&|p| set_u16(p, j1 + 7, 1)),
+        ErrorCode::BadSkeleton,
+        (j1 + 7) as u64,
+    );
     skel_vec(b, "x-skel-offset-nan", "joint 0's offset.y is NaN", with(&|p| set_f32(p, 19, f32::NAN)), ErrorCode::BadSkeleton, 19);
     skel_vec(b, "x-skel-axis-order", "joint 0's axis_order 6", with(&|p| p[39] = 6), ErrorCode::BadSkeleton, 39);
     skel_vec(b, "x-skel-level", "joint 0's level 6", with(&|p| p[40] = 6), ErrorCode::BadSkeleton, 40);
@@ -1866,9 +2212,16 @@ fn invalid_skel(b: &mut Builder) {
     skel_vec(b, "x-skel-channel-kind", "a channel kind 6", with(&|p| p[43] = 6), ErrorCode::BadSkeleton, 43);
     skel_vec(b, "x-skel-channel-dof-range", "a channel naming source DOF 6 (M = 6)", with(&|p| set_u16(p, 44, 6)), ErrorCode::BadSkeleton, 44);
     skel_vec(b, "x-skel-channel-dof-twice", "two channels naming source DOF 0", with(&|p| set_u16(p, 47, 0)), ErrorCode::BadSkeleton, 47);
-    skel_vec(b, "x-skel-short", "the skel payload ends inside joint 2's record", with(&|p| {
-        p.truncate(p.len() - 2);
-    }), ErrorCode::BadSkeleton, good.len() as u64 - 2);
+    skel_vec(
+        b,
+        "x-skel-short",
+        "the skel payload ends inside joint 2's record",
+        with(&|p| {
+            p.truncate(p.len() - 2);
+        }),
+        ErrorCode::BadSkeleton,
+        good.len() as u64 - 2,
+    );
     skel_vec(b, "x-skel-trailing", "one byte after the last joint record", with(&|p| p.push(0)), ErrorCode::BadSkeleton, good.len() as u64);
     skel_vec(b, "x-limit-joints", "skel joint_count 1025, over the default max_joints", with(&|p| set_u16(p, 2, 1025)), ErrorCode::LimitExceeded, 2);
 }
@@ -1937,7 +2290,10 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
             clauses: clauses(cl),
             expect: Expect::Decode { frames: enc.decoded.clone(), frame_count: enc.file.header.frame_count, source_dofs: enc.file.header.source_dofs },
             bytes: enc.bytes,
-            origin: format!("corpus: {file}, frames 0..{frames}, reference encoder (improved, b = 8, K = {DEFAULT_K}, F = {fdf}, n_d = {nd}{})", anchor_every.map_or(String::new(), |a| format!(", anchor every {a}"))),
+            origin: format!(
+                "corpus: {file}, frames 0..{frames}, reference encoder (improved, b = 8, K = {DEFAULT_K}, F = {fdf}, n_d = {nd}{})",
+                anchor_every.map_or(String::new(), |a| format!(", anchor every {a}"))
+            ),
         });
     }
     Ok(out)
@@ -2258,11 +2614,7 @@ fn first_difference(got: &[u8], want: &[u8], dofs: usize, tolerance_ulps: u32) -
             continue;
         }
         let (frame, dof) = (i / dofs.max(1), i % dofs.max(1));
-        return Some(format!(
-            "value {i} (frame {frame}, DOF {dof}) is {:e} (0x{gb:08X}), expected {:e} (0x{wb:08X})",
-            f32::from_bits(gb),
-            f32::from_bits(wb)
-        ));
+        return Some(format!("value {i} (frame {frame}, DOF {dof}) is {:e} (0x{gb:08X}), expected {:e} (0x{wb:08X})", f32::from_bits(gb), f32::from_bits(wb)));
     }
     None
 }

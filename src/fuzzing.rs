@@ -511,11 +511,7 @@ fn differential_checks(data: &[u8]) {
             assert!(via_decoder(&rewritten, limits) == Ok(a.frames.clone()), "the canonical rewrite decodes to other frames");
         }
         (Err(ea), Err(eb)) => assert_eq!(ea, eb, "the readers reject with different codes or offsets"),
-        (a, b) => panic!(
-            "one reader accepts, the other rejects: decoder {:?}, model {:?}",
-            a.as_ref().map(|_| "accepted"),
-            b.as_ref().map(|_| "accepted")
-        ),
+        (a, b) => panic!("one reader accepts, the other rejects: decoder {:?}, model {:?}", a.as_ref().map(|_| "accepted"), b.as_ref().map(|_| "accepted")),
     }
 }
 

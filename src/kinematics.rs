@@ -88,11 +88,7 @@ pub(crate) fn mul(a: &Mat3, b: &Mat3) -> Mat3 {
 }
 
 pub(crate) fn apply(m: &Mat3, v: &Vec3) -> Vec3 {
-    [
-        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
-        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
-    ]
+    [m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2], m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2], m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2]]
 }
 
 pub(crate) fn transpose(m: &Mat3) -> Mat3 {
@@ -228,9 +224,7 @@ impl Fk {
                 (0, None) => {}
                 (0, Some(_)) => return Err(SkeletonError(format!("the root `{}` has a parent", j.name))),
                 (_, None) => return Err(SkeletonError(format!("joint `{}` has no parent but is not the root", j.name))),
-                (_, Some(p)) if p >= i => {
-                    return Err(SkeletonError(format!("joint `{}` comes before its parent (parents must precede children)", j.name)))
-                }
+                (_, Some(p)) if p >= i => return Err(SkeletonError(format!("joint `{}` comes before its parent (parents must precede children)", j.name))),
                 _ => {}
             }
             if !j.offset.iter().chain(j.axis.iter()).all(|v| v.is_finite()) {

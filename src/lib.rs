@@ -19,6 +19,7 @@
 
 pub mod baseline;
 pub mod codec;
+pub mod conformance;
 pub mod container;
 pub mod demo;
 pub mod evaluation;
@@ -26,5 +27,4 @@ pub mod fuzzing;
 pub mod kinematics;
 pub mod metrics;
 pub mod motion;
-pub mod conformance;
 pub mod validator;

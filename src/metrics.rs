@@ -143,14 +143,9 @@ impl Reference {
                 let item_names = fk.points().iter().map(|p| p.name.clone()).collect();
                 Ok(Reference { frames, dof_count, fk: Some(fk), positions, values: Vec::new(), item_names })
             }
-            None => Ok(Reference {
-                frames,
-                dof_count,
-                fk: None,
-                positions: Vec::new(),
-                values: original.values.clone(),
-                item_names: original.dof_names.clone(),
-            }),
+            None => {
+                Ok(Reference { frames, dof_count, fk: None, positions: Vec::new(), values: original.values.clone(), item_names: original.dof_names.clone() })
+            }
         }
     }
 

@@ -218,7 +218,12 @@ fn advise(bytes: &[u8], file: &SibFile, frames: &[f32], limits: &Limits, issues:
             if missing > 0 {
                 let at = chunks.iter().find(|c| c.chunk_type == "skel").map_or(0, |c| c.offset);
                 let first = named.iter().position(|n| !*n).unwrap_or(0);
-                issues.push(issue("I_DOFS_WITHOUT_CHANNEL", Severity::Info, at, format!("{missing} of {src} source DOFs have no channel in the skeleton (first: DOF {first})")));
+                issues.push(issue(
+                    "I_DOFS_WITHOUT_CHANNEL",
+                    Severity::Info,
+                    at,
+                    format!("{missing} of {src} source DOFs have no channel in the skeleton (first: DOF {first})"),
+                ));
             }
         }
     }
@@ -244,7 +249,12 @@ fn advise(bytes: &[u8], file: &SibFile, frames: &[f32], limits: &Limits, issues:
         note_sub(segm_at.get(s).copied().unwrap_or(0), n);
     }
     if let Some((at, n)) = subnormal {
-        issues.push(issue("I_SUBNORMAL_VALUES", Severity::Info, at, format!("{n} stored values are subnormal: a decoder that flushes subnormals to zero will not be bit-exact")));
+        issues.push(issue(
+            "I_SUBNORMAL_VALUES",
+            Severity::Info,
+            at,
+            format!("{n} stored values are subnormal: a decoder that flushes subnormals to zero will not be bit-exact"),
+        ));
     }
 
     // Per segment: unused/duplicate table entries, anchors, the cheaper mode.
@@ -273,7 +283,12 @@ fn advise(bytes: &[u8], file: &SibFile, frames: &[f32], limits: &Limits, issues:
                 "W_UNUSED_TABLE_ENTRIES",
                 Severity::Warning,
                 table_at + 4 * unused[0] as u64,
-                format!("{label}: {} of {l} table entries are never used (entries {}{more}); they cost {} bytes", unused.len(), list.join(", "), 4 * unused.len()),
+                format!(
+                    "{label}: {} of {l} table entries are never used (entries {}{more}); they cost {} bytes",
+                    unused.len(),
+                    list.join(", "),
+                    4 * unused.len()
+                ),
             ));
         }
         let mut seen = std::collections::HashMap::new();
@@ -286,7 +301,12 @@ fn advise(bytes: &[u8], file: &SibFile, frames: &[f32], limits: &Limits, issues:
             }
         }
         if let Some(i) = first_dup {
-            issues.push(issue("I_DUPLICATE_TABLE_ENTRIES", Severity::Info, table_at + 4 * i as u64, format!("{label}: {dups} table entries repeat an earlier entry's value")));
+            issues.push(issue(
+                "I_DUPLICATE_TABLE_ENTRIES",
+                Severity::Info,
+                table_at + 4 * i as u64,
+                format!("{label}: {dups} table entries repeat an earlier entry's value"),
+            ));
         }
 
         // The pose a decoder holds before this segment: the previous frame.

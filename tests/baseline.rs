@@ -3,8 +3,8 @@
 
 use proptest::prelude::*;
 use sibap::baseline::{
-    decode, decode_into, encode, peek_dims, search_step, uniform_scales, BaselineError, BaselineParams, Encoded,
-    FIXED_HEADER_LEN, MAX_VALUES, VALUES_PER_BODY_BYTE,
+    decode, decode_into, encode, peek_dims, search_step, uniform_scales, BaselineError, BaselineParams, Encoded, FIXED_HEADER_LEN, MAX_VALUES,
+    VALUES_PER_BODY_BYTE,
 };
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -159,9 +159,7 @@ fn per_dof_scales_set_per_dof_steps() {
     let enc = assert_round_trip(&values, frames, dofs, &p);
     assert_error_bound(&values, &enc, dofs, &p);
     // The coarse DOF (scale 10) really is coarser than the fine one (scale 0.01).
-    let column_err = |j: usize| {
-        (0..frames).map(|t| (values[t * dofs + j] - enc.reconstruction[t * dofs + j]).abs()).fold(0.0f32, f32::max)
-    };
+    let column_err = |j: usize| (0..frames).map(|t| (values[t * dofs + j] - enc.reconstruction[t * dofs + j]).abs()).fold(0.0f32, f32::max);
     assert!(column_err(3) > 10.0 * column_err(4));
     assert!(column_err(3) > 0.05);
 }
@@ -220,8 +218,7 @@ fn smaller_step_costs_more_bytes_and_errs_less() {
     let mut last: Option<(usize, f64, f64)> = None;
     for step in [3.0f32, 1.0, 0.3, 0.1, 0.03, 0.01, 0.003] {
         let enc = encode(&values, frames, dofs, &params(step, dofs));
-        let (len, maxe, rms) =
-            (enc.bytes.len(), max_abs_error(&values, &enc.reconstruction), rms_error(&values, &enc.reconstruction));
+        let (len, maxe, rms) = (enc.bytes.len(), max_abs_error(&values, &enc.reconstruction), rms_error(&values, &enc.reconstruction));
         if let Some((plen, pmax, prms)) = last {
             assert!(len > plen, "step {step}: {len} bytes, coarser step had {plen}");
             assert!(maxe < pmax && rms < prms, "step {step}: error {maxe}/{rms} not below {pmax}/{prms}");

@@ -137,7 +137,8 @@ fn naming_scheme_and_suite_size() {
             _ => panic!("{}: class and expected result disagree", e.name),
         }
     }
-    let on_disk: BTreeSet<String> = std::fs::read_dir(suite().join("vectors")).expect("vectors/").flatten().map(|d| format!("vectors/{}", d.file_name().to_string_lossy())).collect();
+    let on_disk: BTreeSet<String> =
+        std::fs::read_dir(suite().join("vectors")).expect("vectors/").flatten().map(|d| format!("vectors/{}", d.file_name().to_string_lossy())).collect();
     assert_eq!(on_disk, expected, "conformance/vectors/ must hold exactly the manifest's files");
     let total: u64 = walk_size(&suite());
     assert!(total < 1 << 20, "conformance/ is {total} bytes; keep it under 1 MiB");
@@ -321,7 +322,8 @@ fn validator_agrees_with_every_vector() {
         }
         // One stable code per issue, all documented.
         for i in &r.issues {
-            let documented = sibap::validator::ISSUE_CODES.iter().any(|c| c.0 == i.code && c.1 == i.severity) || (i.severity == sibap::validator::Severity::Error && ErrorCode::from_name(&i.code).is_some());
+            let documented = sibap::validator::ISSUE_CODES.iter().any(|c| c.0 == i.code && c.1 == i.severity)
+                || (i.severity == sibap::validator::Severity::Error && ErrorCode::from_name(&i.code).is_some());
             assert!(documented, "{}: undocumented issue {i:?}", e.name);
         }
     }
@@ -357,7 +359,8 @@ fn validator_warnings_and_infos() {
     lacks("v-skel-acclaim", "I_DOFS_WITHOUT_CHANNEL");
     lacks("v-values-max", "I_SUBNORMAL_VALUES");
     // Every documented warning/info code is exercised by some vector.
-    let all: BTreeSet<String> = conf::synthetic_vectors().iter().flat_map(|v| sibap::validator::validate(&v.bytes).issues.into_iter().map(|i| i.code)).collect();
+    let all: BTreeSet<String> =
+        conf::synthetic_vectors().iter().flat_map(|v| sibap::validator::validate(&v.bytes).issues.into_iter().map(|i| i.code)).collect();
     for (code, _, _) in sibap::validator::ISSUE_CODES {
         if *code != "E_READERS_DISAGREE" {
             assert!(all.contains(*code), "no vector triggers {code}");
@@ -423,14 +426,26 @@ fn no_orphan_snapshots() {
 // The runner
 
 fn run_suite(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
-    let out = sibap().args(["conformance", "run", "--json", "--suite"]).arg(suite()).args(args).env("SIBAP", env!("CARGO_BIN_EXE_sibap")).output().expect("run sibap");
+    let out = sibap()
+        .args(["conformance", "run", "--json", "--suite"])
+        .arg(suite())
+        .args(args)
+        .env("SIBAP", env!("CARGO_BIN_EXE_sibap"))
+        .output()
+        .expect("run sibap");
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("JSON report: {e}\n{stderr}"));
     (out.status.code(), v, stderr)
 }
 
 fn failed(v: &serde_json::Value) -> Vec<(String, String)> {
-    v["results"].as_array().expect("results").iter().filter(|r| r["pass"] == false).map(|r| (r["name"].as_str().unwrap().to_string(), r["detail"].as_str().unwrap_or("").to_string())).collect()
+    v["results"]
+        .as_array()
+        .expect("results")
+        .iter()
+        .filter(|r| r["pass"] == false)
+        .map(|r| (r["name"].as_str().unwrap().to_string(), r["detail"].as_str().unwrap_or("").to_string()))
+        .collect()
 }
 
 #[test]
@@ -518,7 +533,8 @@ exit 1"#,
     assert_eq!(f[0].0, "x-crc-segm");
     assert!(f[0].1.contains("accepted an invalid file"), "{}", f[0].1);
     // The text table names it too.
-    let out = sibap().args(["conformance", "run", "--suite"]).arg(suite()).args(["--decoder", &cmd]).env("SIBAP", env!("CARGO_BIN_EXE_sibap")).output().expect("run");
+    let out =
+        sibap().args(["conformance", "run", "--suite"]).arg(suite()).args(["--decoder", &cmd]).env("SIBAP", env!("CARGO_BIN_EXE_sibap")).output().expect("run");
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.lines().any(|l| l.starts_with("FAIL ") && l.contains("x-crc-segm")), "{text}");
     assert!(text.contains("FAILED: x-crc-segm"));

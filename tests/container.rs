@@ -92,12 +92,7 @@ fn sample() -> SibFile {
         let body = SegmentBody::Dense { floats: (0..r).map(|i| i as f32 * 0.25).collect(), indices: (0..r * 3).map(|i| (i % 3) as u16).collect() };
         Segment { first_frame: first, rows, anchor, table: vec![-0.5, 0.125, 2.0], body }
     };
-    SibFile {
-        header,
-        skeleton: None,
-        segments: vec![seg(1, 4, None), seg(5, 4, Some(vec![10.0, 20.0, 30.0, 40.0]))],
-        ancillary: vec![],
-    }
+    SibFile { header, skeleton: None, segments: vec![seg(1, 4, None), seg(5, 4, Some(vec![10.0, 20.0, 30.0, 40.0]))], ancillary: vec![] }
 }
 
 fn sparse_sample() -> SibFile {
@@ -336,7 +331,12 @@ fn every_error_code_is_produced() {
     let skel_at = first_segm(&skel_bytes);
     let skel_len = u32::from_le_bytes(skel_bytes[skel_at..skel_at + 4].try_into().unwrap()) as usize;
     let skel_chunk = skel_bytes[skel_at..skel_at + 12 + skel_len].to_vec();
-    let late = [&good[..s + 12 + u32::from_le_bytes(good[s..s + 4].try_into().unwrap()) as usize], &skel_chunk[..], &good[s + 12 + u32::from_le_bytes(good[s..s + 4].try_into().unwrap()) as usize..]].concat();
+    let late = [
+        &good[..s + 12 + u32::from_le_bytes(good[s..s + 4].try_into().unwrap()) as usize],
+        &skel_chunk[..],
+        &good[s + 12 + u32::from_le_bytes(good[s..s + 4].try_into().unwrap()) as usize..],
+    ]
+    .concat();
     check(&late, ErrorCode::ChunkOrder);
     let unknown = [&good[..s], &chunk(b"ZZZZ", b"x")[..], &good[s..]].concat();
     check(&unknown, ErrorCode::UnknownCriticalChunk);

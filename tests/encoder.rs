@@ -224,7 +224,7 @@ fn anchors_hold_the_decoder_pose() {
     }
     assert_eq!(anchored, out.stats.anchors);
     assert_eq!(anchored, 2); // 9 segments: 3 and 6
-    // The anchors cost exactly 4m bytes each.
+                             // The anchors cost exactly 4m bytes each.
     let plain = encode(&m, &EncodeOptions::fixed(10, 40, 0.1)).unwrap();
     assert_eq!(out.bytes.len(), plain.bytes.len() + anchored * 4 * out.stats.coded_dofs);
     assert_eq!(out.decoded, plain.decoded);
@@ -259,7 +259,9 @@ fn edge_cases() {
     // One frame: no segments; two frames: one segment of one row.
     for frames in [1usize, 2, 3] {
         let m = excerpt(base.clone(), frames);
-        for o in [EncodeOptions::fixed(3, 10, 0.1), EncodeOptions::search(Goal::MinMerit { max_ratio: f64::INFINITY }), EncodeOptions::search(Goal::MaxDefCm(0.5))] {
+        for o in
+            [EncodeOptions::fixed(3, 10, 0.1), EncodeOptions::search(Goal::MinMerit { max_ratio: f64::INFINITY }), EncodeOptions::search(Goal::MaxDefCm(0.5))]
+        {
             let out = encode(&m, &o).unwrap();
             assert_eq!(out.file.segments.len(), (frames - 1).div_ceil(out.params.segment_frames as usize));
             check_round_trip(&m, &out);
@@ -779,7 +781,12 @@ fn later_modes_estimate() {
         let est_p = b - idx + packed;
         let est_e = b - idx + ent - mask + mask_ent;
         let z = zstd::encode_all(&bytes[..], 19).unwrap().len() as f64;
-        println!("| {name} | {b} | {idx:.0} | {packed:.0} | {ent:.0} | {mask:.0} | {mask_ent:.0} | {est_p:.0} ({:.0} %) | {est_e:.0} ({:.0} %) | {z} ({:.0} %) |", 100.0 * est_p / b, 100.0 * est_e / b, 100.0 * z / b);
+        println!(
+            "| {name} | {b} | {idx:.0} | {packed:.0} | {ent:.0} | {mask:.0} | {mask_ent:.0} | {est_p:.0} ({:.0} %) | {est_e:.0} ({:.0} %) | {z} ({:.0} %) |",
+            100.0 * est_p / b,
+            100.0 * est_e / b,
+            100.0 * z / b
+        );
         tb += b;
         tp += est_p;
         te += est_e;

@@ -176,7 +176,9 @@ fn whole_motion_seeds_are_accepted_by_their_readers() {
         let text = String::from_utf8_lossy(&data[1..]).into_owned();
         let ok = match data[0] % 5 {
             0 => asf::parse(&text, &name).map(|_| ()).map_err(|e| e.to_string()),
-            1 => amc::parse(&text, &name, &asf::parse(sibap::fuzzing::BUILTIN_ASF, "b.asf").unwrap(), amc::DEFAULT_FRAME_RATE).map(|_| ()).map_err(|e| e.to_string()),
+            1 => amc::parse(&text, &name, &asf::parse(sibap::fuzzing::BUILTIN_ASF, "b.asf").unwrap(), amc::DEFAULT_FRAME_RATE)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
             2 => {
                 let (a, m) = text.split_once('\0').unwrap();
                 amc::parse(m, &name, &asf::parse(a, "a.asf").unwrap(), amc::DEFAULT_FRAME_RATE).map(|_| ()).map_err(|e| e.to_string())
@@ -256,7 +258,8 @@ mod seeds {
     /// (a few frames) of the real corpus, never whole corpus files.
     fn motion_texts() -> Vec<(String, Vec<u8>)> {
         use sibap::fuzzing::{TextKind, BUILTIN_ASF};
-        let amc = ":FULLY-SPECIFIED\n:DEGREES\n1\nroot 1 2 3 10 20 30\nlfemur 4.77549e-015 -5 6\nltibia 45\n2\nltibia 50\nroot 1.5 2 3 10 20 30\nlfemur 1 2 3\n";
+        let amc =
+            ":FULLY-SPECIFIED\n:DEGREES\n1\nroot 1 2 3 10 20 30\nlfemur 4.77549e-015 -5 6\nltibia 45\n2\nltibia 50\nroot 1.5 2 3 10 20 30\nlfemur 1 2 3\n";
         let bvh = "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n\
             \tJOINT Left Leg\n\t{\n\t\tOFFSET 1 -2 0\n\t\tCHANNELS 2 Xrotation Zrotation\n\t\tEnd Site\n\t\t{\n\t\t\tOFFSET 0 -3 0\n\t\t}\n\t}\n}\n\
             MOTION\nFrames:\t2\nFrame Time: .0333333\n0 1 2 10 20 30 40 50\n0.5 1 2 -10 -20 -30 4.77549e-015 -50\n";
@@ -308,7 +311,3 @@ mod seeds {
         out
     }
 }
-
-
-
-

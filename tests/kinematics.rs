@@ -2,7 +2,7 @@
 //! two conventions compose rotations as documented, an Acclaim motion written as BVH
 //! puts every joint in the same place, and levels and lever arms mean what they say.
 
-use sibap::kinematics::{dof_lever_arms, dof_levels, hierarchy_levels, Fk, PointKind, Vec3};
+use sibap::kinematics::{dof_levels, dof_lever_arms, hierarchy_levels, Fk, PointKind, Vec3};
 use sibap::motion::{self, amc, asf, bvh, Convention, Motion};
 use std::path::Path;
 
@@ -22,8 +22,7 @@ fn assert_bones_keep_length(m: &Motion) {
     let fk = Fk::new(m.skeleton.as_ref().unwrap()).unwrap();
     let p = fk.point_count();
     let all = fk.positions(m).unwrap();
-    let segments: Vec<(usize, usize, f64)> =
-        fk.points().iter().enumerate().filter_map(|(i, pt)| Some((pt.segment_from?, i, pt.rigid_length?))).collect();
+    let segments: Vec<(usize, usize, f64)> = fk.points().iter().enumerate().filter_map(|(i, pt)| Some((pt.segment_from?, i, pt.rigid_length?))).collect();
     assert!(segments.len() + 1 >= p, "{}: too few rigid segments", m.name);
     for (f, frame) in all.chunks_exact(p).enumerate() {
         for &(from, to, len) in &segments {

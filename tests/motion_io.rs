@@ -179,12 +179,7 @@ fn bap_round_trip_is_exact_and_keeps_version_and_integers() {
 #[test]
 fn bap_masking_holds_previous_values_and_scales_per_version() {
     let mask = |set: &[usize]| -> String { (1..=186).map(|i| if set.contains(&i) { "1" } else { "0" }).collect::<Vec<_>>().join(" ") };
-    let text = format!(
-        "# comment\n3.1 demo clip 25 3\n{}\n0 17453 300\n{}\n1 -1745\n{}\n2 600\n",
-        mask(&[3, 181]),
-        mask(&[5]),
-        mask(&[181])
-    );
+    let text = format!("# comment\n3.1 demo clip 25 3\n{}\n0 17453 300\n{}\n1 -1745\n{}\n2 600\n", mask(&[3, 181]), mask(&[5]), mask(&[181]));
     let m = bap::parse(&text, "demo.bap").unwrap();
     assert_eq!(m.name, "demo clip");
     assert_eq!(m.bap_ids.as_deref(), Some(&[3u16, 5, 181][..]));

@@ -102,11 +102,7 @@ fn measure<R>(f: impl FnOnce() -> R) -> (R, Cost) {
     let calls0 = CALLS.with(|c| c.get());
     let total0 = TOTAL.with(|t| t.get());
     let r = f();
-    let cost = Cost {
-        peak: (PEAK.with(|p| p.get()) - base).max(0) as u64,
-        calls: CALLS.with(|c| c.get()) - calls0,
-        total: TOTAL.with(|t| t.get()) - total0,
-    };
+    let cost = Cost { peak: (PEAK.with(|p| p.get()) - base).max(0) as u64, calls: CALLS.with(|c| c.get()) - calls0, total: TOTAL.with(|t| t.get()) - total0 };
     (r, cost)
 }
 
@@ -116,9 +112,7 @@ fn measure<R>(f: impl FnOnce() -> R) -> (R, Cost) {
 fn golden() -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<(String, Vec<u8>)> = golden_files().into_iter().enumerate().map(|(i, b)| (format!("synth-{i:02}"), b)).collect();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("conformance/vectors");
-    let mut vectors: Vec<_> = std::fs::read_dir(&dir)
-        .map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect())
-        .unwrap_or_else(|_| Vec::new());
+    let mut vectors: Vec<_> = std::fs::read_dir(&dir).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect()).unwrap_or_else(|_| Vec::new());
     vectors.retain(|p: &std::path::PathBuf| {
         let name = p.file_name().unwrap().to_string_lossy();
         name.starts_with("v-") && name.ends_with(".sib")
@@ -250,13 +244,22 @@ fn every_single_bit_flip_is_rejected_with_the_predicted_error() {
                 let lost_from = model.segments[s].first_frame as usize;
                 let resume = model.segments[s + 1..].iter().find(|g| g.anchor.is_some()).map_or(model.header.frame_count as usize, |g| g.first_frame as usize);
                 let exact = |r: std::ops::Range<usize>| r.start * m..r.end * m;
-                assert!(l.frames[exact(0..lost_from)].iter().zip(&clean[exact(0..lost_from)]).all(|(a, b)| a.to_bits() == b.to_bits()), "{what}: recovery changed frames before the damage");
+                assert!(
+                    l.frames[exact(0..lost_from)].iter().zip(&clean[exact(0..lost_from)]).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{what}: recovery changed frames before the damage"
+                );
                 let n = model.header.frame_count as usize;
                 let last_good = &clean[exact(lost_from - 1..lost_from)];
                 for f in lost_from..resume {
-                    assert!(l.frames[exact(f..f + 1)].iter().zip(last_good).all(|(a, b)| a.to_bits() == b.to_bits()), "{what}: lost frame {f} does not repeat the last good pose");
+                    assert!(
+                        l.frames[exact(f..f + 1)].iter().zip(last_good).all(|(a, b)| a.to_bits() == b.to_bits()),
+                        "{what}: lost frame {f} does not repeat the last good pose"
+                    );
                 }
-                assert!(l.frames[exact(resume..n)].iter().zip(&clean[exact(resume..n)]).all(|(a, b)| a.to_bits() == b.to_bits()), "{what}: recovery differs after the anchor");
+                assert!(
+                    l.frames[exact(resume..n)].iter().zip(&clean[exact(resume..n)]).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{what}: recovery differs after the anchor"
+                );
             }
         }
     }
@@ -312,7 +315,13 @@ fn bit_flips_with_recomputed_crcs_are_rejected_or_form_another_valid_file() {
                     // skipped whatever its name: harmless (spec 3.2, R-ORDER-4).
                     assert!(ty[0].is_ascii_lowercase() && b[at + 4].is_ascii_lowercase(), "{what}: a changed critical chunk type was accepted");
                 }
-                let region = if field < 4 { "ancillary length".to_string() } else if field < 8 { "ancillary type".to_string() } else { format!("{} payload", String::from_utf8_lossy(&ty)) };
+                let region = if field < 4 {
+                    "ancillary length".to_string()
+                } else if field < 8 {
+                    "ancillary type".to_string()
+                } else {
+                    format!("{} payload", String::from_utf8_lossy(&ty))
+                };
                 *accepted_where.entry(region).or_default() += 1;
             }
         }
@@ -442,27 +451,47 @@ fn hostile_declarations_cannot_make_a_reader_allocate_beyond_its_limits() {
         ("source dofs over the limit", file(&[&head(8, 2, 2000, 0, 0, 1), &done()]), default, ErrorCode::LimitExceeded),
         // Chunk lengths: 4 GiB, and exactly the limit with almost nothing present.
         ("chunk length 4 GiB", file(&[&[0xFF, 0xFF, 0xFF, 0xFF], b"HEAD"]), default, ErrorCode::LimitExceeded),
-        ("chunk length at the limit, 8 bytes present", {
-            let mut v = file(&[&head(8, 3, 2, 2, 0, 2)]);
-            v.extend_from_slice(&default.max_chunk_bytes.to_le_bytes());
-            v.extend_from_slice(b"SEGM12345678");
-            v
-        }, default, ErrorCode::Truncated),
-        ("ancillary chunk at the limit, input ends", {
-            let mut v = file(&[&head(8, 3, 2, 2, 0, 2)]);
-            v.extend_from_slice(&small.max_chunk_bytes.to_le_bytes());
-            v.extend_from_slice(b"zzzz");
-            v
-        }, small, ErrorCode::Truncated),
+        (
+            "chunk length at the limit, 8 bytes present",
+            {
+                let mut v = file(&[&head(8, 3, 2, 2, 0, 2)]);
+                v.extend_from_slice(&default.max_chunk_bytes.to_le_bytes());
+                v.extend_from_slice(b"SEGM12345678");
+                v
+            },
+            default,
+            ErrorCode::Truncated,
+        ),
+        (
+            "ancillary chunk at the limit, input ends",
+            {
+                let mut v = file(&[&head(8, 3, 2, 2, 0, 2)]);
+                v.extend_from_slice(&small.max_chunk_bytes.to_le_bytes());
+                v.extend_from_slice(b"zzzz");
+                v
+            },
+            small,
+            ErrorCode::Truncated,
+        ),
         // Tables: 2^16 entries declared, none present.
         ("table_len 65536, empty table", file(&[&head(16, 3, 2, 2, 0, 2), &segm(1, 2, 0, 0, 65536, &[]), &done()]), default, ErrorCode::BadLength),
         ("table_len 2^32-1", file(&[&head(16, 3, 2, 2, 0, 2), &segm(1, 2, 1, 0, u32::MAX, &[]), &done()]), default, ErrorCode::BadTableLen),
         // Rows: a segment claiming 65535 rows of a wide sparse layout, 4 bytes present.
-        ("row_count 65535, rows missing", file(&[&head(16, 65536, 1024, 1024, 0, 65535), &segm(1, 65535, 1, 0, 0, &[0; 4]), &done()]), default, ErrorCode::BadLength),
+        (
+            "row_count 65535, rows missing",
+            file(&[&head(16, 65536, 1024, 1024, 0, 65535), &segm(1, 65535, 1, 0, 0, &[0; 4]), &done()]),
+            default,
+            ErrorCode::BadLength,
+        ),
         ("row_count wrong", file(&[&head(8, 65536, 4, 4, 0, 65535), &segm(1, 65534, 1, 0, 0, &[]), &done()]), default, ErrorCode::BadRowCount),
         // skel: joint counts over the limit and at the limit with no records.
         ("skel joints 65535", file(&[&head(8, 1, 4, 0, 0, 1), &chunk(b"skel", &[0, 0, 0xFF, 0xFF, 0, 0, 0, 0]), &done()]), default, ErrorCode::LimitExceeded),
-        ("skel joints at the limit, no records", file(&[&head(8, 1, 4, 0, 0, 1), &chunk(b"skel", &[0, 0, 0x00, 0x04, 0, 0, 0, 0]), &done()]), default, ErrorCode::BadSkeleton),
+        (
+            "skel joints at the limit, no records",
+            file(&[&head(8, 1, 4, 0, 0, 1), &chunk(b"skel", &[0, 0, 0x00, 0x04, 0, 0, 0, 0]), &done()]),
+            default,
+            ErrorCode::BadSkeleton,
+        ),
     ];
     // Many empty ancillary chunks (each is skipped and costs nothing to keep).
     let mut many = file(&[&head(8, 1, 4, 0, 0, 1)]);
@@ -506,7 +535,14 @@ fn output_expansion_is_bounded_by_max_decoded_bytes_and_streaming_by_one_chunk()
     let bytes = file(&refs);
     let p = peak_of_all_readers(&bytes, limits);
     assert_eq!(p.result, Ok(()));
-    eprintln!("{}-byte file decodes to {} bytes: peak {} B whole-buffer, {} B streaming, {} B recovery", bytes.len(), 4 * n as u64 * m as u64, p.whole, p.stream, p.recovery);
+    eprintln!(
+        "{}-byte file decodes to {} bytes: peak {} B whole-buffer, {} B streaming, {} B recovery",
+        bytes.len(),
+        4 * n as u64 * m as u64,
+        p.whole,
+        p.stream,
+        p.recovery
+    );
     assert!(p.whole.max(p.recovery) <= 2 * limits.max_decoded_bytes + bound(bytes.len()), "whole-buffer peak {}", p.whole);
     assert!(p.stream <= bound(bytes.len()) + 16 * m as u64, "streaming peak {}", p.stream);
     // One more frame is over the limit and is refused before any output.

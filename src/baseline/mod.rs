@@ -290,12 +290,8 @@ pub fn encode(values: &[f32], frames: usize, dofs: usize, params: &BaselineParam
     assert!(count <= MAX_VALUES, "more than MAX_VALUES values");
     let frames32 = u32::try_from(frames).expect("frames > u32::MAX");
     let dofs32 = u32::try_from(dofs).expect("dofs > u32::MAX");
-    let steps: Vec<f32> = params
-        .dof_scale
-        .iter()
-        .enumerate()
-        .map(|(j, &s)| dof_step(params.global_step, s).unwrap_or_else(|| panic!("invalid step for DOF {j}")))
-        .collect();
+    let steps: Vec<f32> =
+        params.dof_scale.iter().enumerate().map(|(j, &s)| dof_step(params.global_step, s).unwrap_or_else(|| panic!("invalid step for DOF {j}"))).collect();
     // An all-invalid configuration with zero DOFs still needs a valid global step.
     assert!(dof_step(params.global_step, 1.0).is_some(), "invalid global step");
 
@@ -348,11 +344,7 @@ fn read_u32(bytes: &[u8], at: usize) -> u32 {
 
 fn parse_header(bytes: &[u8]) -> Result<Header, BaselineError> {
     if bytes.len() < MAGIC.len() || bytes[..4] != MAGIC {
-        return Err(if bytes.len() < 4 && MAGIC.starts_with(bytes) {
-            BaselineError::Truncated("header")
-        } else {
-            BaselineError::BadMagic
-        });
+        return Err(if bytes.len() < 4 && MAGIC.starts_with(bytes) { BaselineError::Truncated("header") } else { BaselineError::BadMagic });
     }
     if bytes.len() < FIXED_HEADER_LEN {
         return Err(BaselineError::Truncated("header"));
@@ -457,14 +449,7 @@ fn decode_body(bytes: &[u8], header: &Header, out: &mut [f32]) -> Result<(), Bas
 ///
 /// # Panics
 /// As [`encode`] for inconsistent sizes or invalid scales.
-pub fn search_step<F: FnMut(&[f32]) -> f64>(
-    values: &[f32],
-    frames: usize,
-    dofs: usize,
-    scales: &[f32],
-    target: f64,
-    mut err: F,
-) -> (f32, Encoded) {
+pub fn search_step<F: FnMut(&[f32]) -> f64>(values: &[f32], frames: usize, dofs: usize, scales: &[f32], target: f64, mut err: F) -> (f32, Encoded) {
     let valid = |g: f32| dof_step(g, 1.0).is_some() && scales.iter().all(|&s| dof_step(g, s).is_some());
     let mut best: Option<(f32, Encoded)> = None;
     let mut finest: Option<(f32, Encoded)> = None;
@@ -476,9 +461,7 @@ pub fn search_step<F: FnMut(&[f32]) -> f64>(
         if meets {
             let better = match &best {
                 None => true,
-                Some((bg, b)) => {
-                    encoded.bytes.len() < b.bytes.len() || (encoded.bytes.len() == b.bytes.len() && g > *bg)
-                }
+                Some((bg, b)) => encoded.bytes.len() < b.bytes.len() || (encoded.bytes.len() == b.bytes.len() && g > *bg),
             };
             if better {
                 best = Some((g, encoded));

@@ -77,8 +77,7 @@ impl SegCounts {
         let l_sparse = self.entries_suffix[f] as usize;
         let l_dense = l_sparse + (f < m && self.zero_suffix[f]) as usize;
         let dense = dense_payload_len(m, f, width, self.rows, l_dense, self.anchored);
-        let sparse =
-            sparse_payload_len(m, width, self.rows, l_sparse, self.anchored, self.float_prefix[f] as usize, self.index_suffix[f] as usize);
+        let sparse = sparse_payload_len(m, width, self.rows, l_sparse, self.anchored, self.float_prefix[f] as usize, self.index_suffix[f] as usize);
         (dense, sparse)
     }
 }

@@ -380,7 +380,13 @@ impl Linearization {
             }
             // Every DOF at once (a deterministic pattern of a few degrees): the
             // second-order bounds must hold the exact error of this frame.
-            let pattern = |c: usize| if self.dofs[c].as_ref().is_some_and(|d| d.rotation) { 0.03 * (c as f64 * 1.7).sin() / self.dofs[c].as_ref().map_or(1.0, |d| d.to_rad) } else { 0.3 * (c as f64 * 2.3).cos() };
+            let pattern = |c: usize| {
+                if self.dofs[c].as_ref().is_some_and(|d| d.rotation) {
+                    0.03 * (c as f64 * 1.7).sin() / self.dofs[c].as_ref().map_or(1.0, |d| d.to_rad)
+                } else {
+                    0.3 * (c as f64 * 2.3).cos()
+                }
+            };
             let r: Vec<f32> = row.iter().enumerate().map(|(c, &v)| if self.dofs[c].is_some() { (f64::from(v) + pattern(c)) as f32 } else { v }).collect();
             fk.compute(&r, &mut pose);
             let exact: f64 = (0..np).map(|p| crate::kinematics::distance(&pose.positions()[p], &fk_pos[f * np + p])).sum::<f64>() / self.n as f64;
@@ -559,13 +565,7 @@ impl Linearization {
     /// (`n` values each, by motion column): the state of `F = m`.
     pub fn float_state(&self, coded: &[usize], float_err: &dyn Fn(usize, usize) -> f64, fixed_err: &[(usize, Vec<f64>)]) -> SweepState {
         let len = self.n * self.points;
-        let mut st = SweepState {
-            v: std::array::from_fn(|_| vec![0f64; len]),
-            lb: vec![0f64; len],
-            ub: vec![0f64; len],
-            lb_sum: 0.0,
-            ub_sum: 0.0,
-        };
+        let mut st = SweepState { v: std::array::from_fn(|_| vec![0f64; len]), lb: vec![0f64; len], ub: vec![0f64; len], lb_sum: 0.0, ub_sum: 0.0 };
         for (c, errs) in fixed_err {
             if let Some(info) = &self.dofs[*c] {
                 for (f, &e) in errs.iter().enumerate() {

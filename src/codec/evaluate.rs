@@ -59,11 +59,8 @@ impl Evaluator {
     pub fn float_state(&self, prep: &Prepared, fl: &FloatLane) -> Option<SweepState> {
         let lin = self.lin.as_ref()?;
         let (n, md) = (prep.n, self.motion_dofs);
-        let fixed: Vec<(usize, Vec<f64>)> = prep
-            .static_columns
-            .iter()
-            .map(|&c| (c, (0..n).map(|i| self.original[c] as f64 - self.original[i * md + c] as f64).collect()))
-            .collect();
+        let fixed: Vec<(usize, Vec<f64>)> =
+            prep.static_columns.iter().map(|&c| (c, (0..n).map(|i| self.original[c] as f64 - self.original[i * md + c] as f64).collect())).collect();
         Some(lin.float_state(&prep.coded, &|j, i| fl.recon[j][i] as f64 - prep.cols[j][i] as f64, &fixed))
     }
 
@@ -99,12 +96,7 @@ impl Evaluator {
                     let sum = st_sum + fs[..f].iter().map(|x| x.0).sum::<f64>() + is[f..].iter().map(|x| x.0).sum::<f64>();
                     let mx = fs[..f].iter().chain(&is[f..]).fold(st_max, |a, x| a.max(x.1));
                     let def = sum / n as f64;
-                    Bounds {
-                        def_lb: def * (1.0 - 1e-9),
-                        def_ub: def * (1.0 + 1e-9) + 1e-300,
-                        max_lb: mx * (1.0 - 1e-12),
-                        max_ub: mx * (1.0 + 1e-12) + 1e-300,
-                    }
+                    Bounds { def_lb: def * (1.0 - 1e-9), def_ub: def * (1.0 + 1e-9) + 1e-300, max_lb: mx * (1.0 - 1e-12), max_ub: mx * (1.0 + 1e-12) + 1e-300 }
                 })
                 .collect();
         }

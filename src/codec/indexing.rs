@@ -223,12 +223,8 @@ impl Table {
     /// values assigned to it (`sums[e] / counts[e]`); a Lloyd step. The table is
     /// sorted and merged again; strip membership no longer applies afterwards.
     pub fn refit(&mut self, sums: &[f64], counts: &[u32]) {
-        let mut reps: Vec<f32> = self
-            .entries
-            .iter()
-            .enumerate()
-            .map(|(e, &v)| if e == self.zero || counts[e] == 0 { v } else { (sums[e] / counts[e] as f64) as f32 })
-            .collect();
+        let mut reps: Vec<f32> =
+            self.entries.iter().enumerate().map(|(e, &v)| if e == self.zero || counts[e] == 0 { v } else { (sums[e] / counts[e] as f64) as f32 }).collect();
         reps.sort_by(f32::total_cmp);
         reps.dedup();
         self.zero = reps.iter().position(|&e| e == 0.0).expect("0.0 stays in the table");

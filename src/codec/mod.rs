@@ -177,7 +177,14 @@ pub struct EncodeOptions {
 impl EncodeOptions {
     /// The improved encoder with fixed parameters.
     pub fn fixed(fdf: u16, segment_frames: u16, k: f64) -> EncodeOptions {
-        EncodeOptions { settings: Settings::improved(), goal: None, fdf: Some(fdf), segment_frames: Some(segment_frames), k: Some(k), search: SearchMode::Pruned }
+        EncodeOptions {
+            settings: Settings::improved(),
+            goal: None,
+            fdf: Some(fdf),
+            segment_frames: Some(segment_frames),
+            k: Some(k),
+            search: SearchMode::Pruned,
+        }
     }
     /// The improved encoder searching for `goal`.
     pub fn search(goal: Goal) -> EncodeOptions {
@@ -448,9 +455,16 @@ fn build(
     }
     let report = reference.measure(&decoded_motion);
     let f = fdf as usize;
-    let zeros: usize = (0..m)
-        .map(|j| if j < f { kc.float.values[j].iter().filter(|&&v| v == 0.0).count() } else { il.codes[j].iter().filter(|&&c| c == indexing::ZERO_CODE).count() })
-        .sum();
+    let zeros: usize =
+        (0..m)
+            .map(|j| {
+                if j < f {
+                    kc.float.values[j].iter().filter(|&&v| v == 0.0).count()
+                } else {
+                    il.codes[j].iter().filter(|&&c| c == indexing::ZERO_CODE).count()
+                }
+            })
+            .sum();
     let total_values = prep.n.saturating_sub(1) * m;
     let zero_share = if total_values == 0 { 0.0 } else { zeros as f64 / total_values as f64 };
     Ok(Built { file, bytes, decoded, decoded_motion, report, zero_share })

@@ -134,7 +134,9 @@ impl LaneCache {
     }
 
     fn lane_bytes(l: &IndexLane) -> usize {
-        l.codes.iter().map(|c| 2 * c.len()).sum::<usize>() + l.recon.iter().map(|r| 4 * r.len()).sum::<usize>() + l.tables.iter().map(|t| 8 * t.len()).sum::<usize>()
+        l.codes.iter().map(|c| 2 * c.len()).sum::<usize>()
+            + l.recon.iter().map(|r| 4 * r.len()).sum::<usize>()
+            + l.tables.iter().map(|t| 8 * t.len()).sum::<usize>()
     }
 
     pub fn get(&self, s: &Searcher, kcs: &[KContext], k: usize, nd: u16) -> std::sync::Arc<IndexLane> {
@@ -533,7 +535,8 @@ fn pruned_choice(
                 }
                 if !pending.is_empty() {
                     refine_rows(s, kcs, cache, rows, &pending, want_max);
-                    let undecided: Vec<usize> = pending.iter().copied().filter(|&r| lb_of(goal, &rows[r].bounds) <= x && feasible(&rows[r]).is_none()).collect();
+                    let undecided: Vec<usize> =
+                        pending.iter().copied().filter(|&r| lb_of(goal, &rows[r].bounds) <= x && feasible(&rows[r]).is_none()).collect();
                     *measured += measure_rows(s, kcs, cache, rows, &undecided);
                     if let Some(&r) = pending.iter().find(|&&r| lb_of(goal, &rows[r].bounds) <= x && feasible(&rows[r]) == Some(true)) {
                         found = Some(rows[r].size);

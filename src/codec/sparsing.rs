@@ -46,12 +46,9 @@ impl Sparsing {
             return Sparsing { kind: Kind::Never, thr: vec![0.0; m], mean: vec![0.0; m], std: vec![0.0; m] };
         }
         match variant {
-            Variant::Paper => Sparsing {
-                kind: Kind::Paper,
-                thr: prep.levels.iter().map(|&l| k * l as f64).collect(),
-                mean: prep.d_mean.clone(),
-                std: prep.d_std.clone(),
-            },
+            Variant::Paper => {
+                Sparsing { kind: Kind::Paper, thr: prep.levels.iter().map(|&l| k * l as f64).collect(), mean: prep.d_mean.clone(), std: prep.d_std.clone() }
+            }
             Variant::Improved => {
                 let tau = match prep.cm_per_unit {
                     Some(cm) => k / cm,

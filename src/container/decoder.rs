@@ -80,11 +80,7 @@ fn split_chunk<'a>(input: &'a [u8], at: u64, limits: &Limits) -> Result<Option<C
         return err(ErrorCode::BadChunkType, at + 4, format!("chunk type {chunk_type:02X?} is not four ASCII letters"));
     }
     if length > limits.max_chunk_bytes {
-        return err(
-            ErrorCode::LimitExceeded,
-            at,
-            format!("chunk length {length} exceeds the limit of {} bytes", limits.max_chunk_bytes),
-        );
+        return err(ErrorCode::LimitExceeded, at, format!("chunk length {length} exceeds the limit of {} bytes", limits.max_chunk_bytes));
     }
     let body = take::<_, _, nom::error::Error<&[u8]>>(length as usize + 4).parse(rest);
     let (_, body) = match body {
@@ -108,9 +104,7 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
     }
     type E<'a> = nom::error::Error<&'a [u8]>;
     let (_, (major, minor, profile, bits, num, den, n, src, coded, fdf, nd)) =
-        (u8c::<_, E>, u8c, u8c, u8c, u32c, u32c, u32c, u16c, u16c, u16c, u16c)
-            .parse_complete(p)
-            .expect("24 bytes are present");
+        (u8c::<_, E>, u8c, u8c, u8c, u32c, u32c, u32c, u16c, u16c, u16c, u16c).parse_complete(p).expect("24 bytes are present");
     if major != VERSION_MAJOR {
         return err(ErrorCode::UnsupportedVersion, base, format!("version {major}.{minor} is not supported (this decoder reads 1.x)"));
     }
@@ -370,11 +364,7 @@ impl Body {
                 return Ok(None);
             }
         } else if first_frame != self.next_frame || first_frame >= n {
-            return err(
-                ErrorCode::SegmentOrder,
-                base,
-                format!("segment first_frame is {first_frame}, expected {} (of {n} frames)", self.next_frame),
-            );
+            return err(ErrorCode::SegmentOrder, base, format!("segment first_frame is {first_frame}, expected {} (of {n} frames)", self.next_frame));
         }
         let want_rows = nd.min(n - first_frame) as usize;
         if rows != want_rows {
@@ -617,9 +607,7 @@ fn check_finite(bytes: &[u8], at: u64, what: &str) -> Result<f64, SibError> {
 }
 
 fn check_indices(bytes: &[u8], width: usize, table_len: usize, at: u64) -> Result<(), SibError> {
-    let bad = |i: usize, v: usize| {
-        err(ErrorCode::IndexOutOfRange, at + (i * width) as u64, format!("index {v} is not below table_len {table_len}"))
-    };
+    let bad = |i: usize, v: usize| err(ErrorCode::IndexOutOfRange, at + (i * width) as u64, format!("index {v} is not below table_len {table_len}"));
     if width == 1 {
         // Fast path: one pass for the maximum, a second only to locate a failure. (A
         // plain fold, unlike `Iterator::max`, compiles to a vectorised byte maximum:
@@ -816,7 +804,11 @@ pub enum DecodeIntoError {
 pub fn read_header(bytes: &[u8], limits: &Limits) -> Result<FileHeader, SibError> {
     if bytes.len() < 8 || bytes[..8] != SIGNATURE {
         let short = bytes.len() < 8 && SIGNATURE.starts_with(bytes);
-        return if short { err(ErrorCode::Truncated, bytes.len() as u64, "input ends inside the signature") } else { err(ErrorCode::BadSignature, 0, "not a SIB file (signature mismatch)") };
+        return if short {
+            err(ErrorCode::Truncated, bytes.len() as u64, "input ends inside the signature")
+        } else {
+            err(ErrorCode::BadSignature, 0, "not a SIB file (signature mismatch)")
+        };
     }
     match split_chunk(&bytes[8..], 8, limits)? {
         None => err(ErrorCode::Truncated, bytes.len() as u64, "input ends inside the HEAD chunk"),

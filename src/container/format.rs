@@ -141,15 +141,7 @@ pub fn dense_payload_len(coded: usize, fdf: usize, width: usize, rows: usize, ta
 /// Payload bytes of a sparse segment (spec 5.2):
 /// `12 + 4m·a + 4L + r·ceil(m/8) + 4·P_f + w·P_i`.
 #[allow(clippy::too_many_arguments)]
-pub fn sparse_payload_len(
-    coded: usize,
-    width: usize,
-    rows: usize,
-    table_len: usize,
-    anchored: bool,
-    present_floats: usize,
-    present_indices: usize,
-) -> usize {
+pub fn sparse_payload_len(coded: usize, width: usize, rows: usize, table_len: usize, anchored: bool, present_floats: usize, present_indices: usize) -> usize {
     SEGM_FIXED + if anchored { 4 * coded } else { 0 } + 4 * table_len + rows * coded.div_ceil(8) + 4 * present_floats + width * present_indices
 }
 

@@ -18,25 +18,13 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits {
-            max_source_dofs: 1024,
-            max_frames: 1 << 24,
-            max_decoded_bytes: 1 << 30,
-            max_chunk_bytes: 16 << 20,
-            max_joints: 1024,
-        }
+        Limits { max_source_dofs: 1024, max_frames: 1 << 24, max_decoded_bytes: 1 << 30, max_chunk_bytes: 16 << 20, max_joints: 1024 }
     }
 }
 
 impl Limits {
     /// Small limits for fuzzing and for pipelines that only accept short clips.
     pub fn small() -> Self {
-        Limits {
-            max_source_dofs: 300,
-            max_frames: 100_000,
-            max_decoded_bytes: 64 << 20,
-            max_chunk_bytes: 1 << 20,
-            max_joints: 300,
-        }
+        Limits { max_source_dofs: 300, max_frames: 100_000, max_decoded_bytes: 64 << 20, max_chunk_bytes: 1 << 20, max_joints: 300 }
     }
 }

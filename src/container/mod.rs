@@ -29,11 +29,11 @@
 pub mod decoder;
 pub mod error;
 pub mod format;
+pub mod inspect;
 pub mod limits;
 pub mod model;
 pub mod skel;
 pub mod synth;
-pub mod inspect;
 
 pub use decoder::{decode, decode_into, read_header, DecodeIntoError, Decoded, DecoderOptions, Event, Recovery, StreamDecoder};
 pub use error::{ErrorCode, SibError};

@@ -138,7 +138,11 @@ impl SibFile {
     pub fn read(bytes: &[u8], limits: &Limits) -> Result<SibFile, SibError> {
         let len = bytes.len();
         if len < 8 {
-            return if SIGNATURE.starts_with(bytes) { err(ErrorCode::Truncated, len as u64, "input ends inside the signature") } else { err(ErrorCode::BadSignature, 0, "not a SIB file") };
+            return if SIGNATURE.starts_with(bytes) {
+                err(ErrorCode::Truncated, len as u64, "input ends inside the signature")
+            } else {
+                err(ErrorCode::BadSignature, 0, "not a SIB file")
+            };
         }
         if bytes[..8] != SIGNATURE {
             return err(ErrorCode::BadSignature, 0, "not a SIB file");
@@ -227,7 +231,13 @@ impl SibFile {
     /// The canonical bytes of this model, after checking that they form a valid file.
     pub fn write(&self) -> Result<Vec<u8>, SibError> {
         let bytes = self.to_bytes_unchecked();
-        let generous = Limits { max_source_dofs: u16::MAX as u32, max_frames: u32::MAX, max_decoded_bytes: u64::MAX, max_chunk_bytes: u32::MAX, max_joints: u16::MAX as u32 };
+        let generous = Limits {
+            max_source_dofs: u16::MAX as u32,
+            max_frames: u32::MAX,
+            max_decoded_bytes: u64::MAX,
+            max_chunk_bytes: u32::MAX,
+            max_joints: u16::MAX as u32,
+        };
         SibFile::read(&bytes, &generous)?;
         Ok(bytes)
     }

@@ -25,9 +25,7 @@ pub fn parse(text: &str, file: &str, asf: &Asf, frame_rate: FrameRate) -> Result
     let err = |line: usize, msg: String| ParseError::new(file, line, msg);
     let skel = &asf.skeleton;
     let by_name: HashMap<&str, usize> = skel.joints.iter().enumerate().map(|(i, j)| (j.name.as_str(), i)).collect();
-    let lookup = |name: &str| -> Option<usize> {
-        by_name.get(name).copied().or_else(|| skel.joints.iter().position(|j| j.name.eq_ignore_ascii_case(name)))
-    };
+    let lookup = |name: &str| -> Option<usize> { by_name.get(name).copied().or_else(|| skel.joints.iter().position(|j| j.name.eq_ignore_ascii_case(name))) };
     let mut degrees = skel.degrees;
     // Column of each joint's first DOF, fixed by the first frame.
     let mut first_column: Vec<Option<usize>> = vec![None; skel.joints.len()];
@@ -43,12 +41,7 @@ pub fn parse(text: &str, file: &str, asf: &Asf, frame_rate: FrameRate) -> Result
     let mut in_header = true;
 
     // Closes the open frame: checks it is complete and appends its row.
-    let close_frame = |frame_line: usize,
-                       seen: &mut [bool],
-                       row: &mut Vec<f32>,
-                       values: &mut Vec<f32>,
-                       layout_fixed: &mut bool|
-     -> Result<(), ParseError> {
+    let close_frame = |frame_line: usize, seen: &mut [bool], row: &mut Vec<f32>, values: &mut Vec<f32>, layout_fixed: &mut bool| -> Result<(), ParseError> {
         if let Some((_, missing)) = skel.joints.iter().enumerate().find(|(i, j)| !j.channels.is_empty() && !seen[*i]) {
             return Err(err(frame_line, format!("truncated frame: no line for bone `{}`", missing.name)));
         }

@@ -113,11 +113,7 @@ fn dof_kind(token: &str, file: &str, line: usize) -> Result<ChannelKind, ParseEr
         "rx" => Ok(ChannelKind::Xrotation),
         "ry" => Ok(ChannelKind::Yrotation),
         "rz" => Ok(ChannelKind::Zrotation),
-        "l" => Err(ParseError::new(
-            file,
-            line,
-            "the length DOF `l` (bones that stretch) is not supported: only tx ty tz rx ry rz",
-        )),
+        "l" => Err(ParseError::new(file, line, "the length DOF `l` (bones that stretch) is not supported: only tx ty tz rx ry rz")),
         _ => Err(ParseError::new(file, line, format!("expected a DOF (tx ty tz rx ry rz), found `{}`", clip(token)))),
     }
 }

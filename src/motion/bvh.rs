@@ -180,9 +180,7 @@ pub fn parse(text: &str, file: &str) -> Result<Motion, ParseError> {
                 let n: usize = t.parse().ok().filter(|n| *n <= 6).ok_or_else(|| err(l, format!("expected a channel count 0..6, found `{}`", clip(t))))?;
                 for _ in 0..n {
                     let (l, t) = tok.next().ok_or_else(|| eof(&tok, "a channel name"))?;
-                    let kind = channel_kind(t).ok_or_else(|| {
-                        err(l, format!("expected a channel name (Xposition ... Zrotation), found `{}`", clip(t)))
-                    })?;
+                    let kind = channel_kind(t).ok_or_else(|| err(l, format!("expected a channel name (Xposition ... Zrotation), found `{}`", clip(t))))?;
                     if joints[j].channels.iter().any(|c| c.kind == kind) {
                         return Err(err(l, format!("channel `{t}` appears twice in joint `{}`", joints[j].name)));
                     }
@@ -261,10 +259,7 @@ pub fn write(motion: &Motion) -> Result<String, WriteError> {
     match &motion.skeleton {
         Some(s) if s.convention == Convention::Acclaim => write_bvh(&from_acclaim(motion)?),
         Some(_) => write_bvh(motion),
-        None => Err(WriteError::Unsupported(format!(
-            "cannot write BVH for `{}`: it has no skeleton (MPEG-4 BAP data); write .bap instead",
-            motion.name
-        ))),
+        None => Err(WriteError::Unsupported(format!("cannot write BVH for `{}`: it has no skeleton (MPEG-4 BAP data); write .bap instead", motion.name))),
     }
 }
 

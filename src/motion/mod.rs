@@ -120,14 +120,8 @@ pub enum ChannelKind {
 }
 
 impl ChannelKind {
-    pub const ALL: [ChannelKind; 6] = [
-        ChannelKind::Xposition,
-        ChannelKind::Yposition,
-        ChannelKind::Zposition,
-        ChannelKind::Xrotation,
-        ChannelKind::Yrotation,
-        ChannelKind::Zrotation,
-    ];
+    pub const ALL: [ChannelKind; 6] =
+        [ChannelKind::Xposition, ChannelKind::Yposition, ChannelKind::Zposition, ChannelKind::Xrotation, ChannelKind::Yrotation, ChannelKind::Zrotation];
     pub fn from_code(code: u8) -> Option<Self> {
         Self::ALL.get(code as usize).copied()
     }
@@ -166,14 +160,7 @@ pub enum EulerOrder {
 }
 
 impl EulerOrder {
-    pub const ALL: [EulerOrder; 6] = [
-        EulerOrder::XYZ,
-        EulerOrder::XZY,
-        EulerOrder::YXZ,
-        EulerOrder::YZX,
-        EulerOrder::ZXY,
-        EulerOrder::ZYX,
-    ];
+    pub const ALL: [EulerOrder; 6] = [EulerOrder::XYZ, EulerOrder::XZY, EulerOrder::YXZ, EulerOrder::YZX, EulerOrder::ZXY, EulerOrder::ZYX];
     pub fn from_code(code: u8) -> Option<Self> {
         Self::ALL.get(code as usize).copied()
     }
@@ -407,10 +394,8 @@ pub fn find_asf(amc_path: &Path) -> Result<PathBuf, ParseError> {
     };
     let entries = std::fs::read_dir(&dir)
         .map_err(|e| ParseError::new(&file, 0, format!("cannot list {} to find the skeleton ({e}); pass --asf SKELETON", dir.display())))?;
-    let mut candidates: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("asf")))
-        .collect();
+    let mut candidates: Vec<PathBuf> =
+        entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("asf"))).collect();
     candidates.sort();
     let stem = amc_path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
     let stem_of = |p: &PathBuf| p.file_stem().and_then(|s| s.to_str()).unwrap_or("").to_string();
@@ -458,8 +443,8 @@ fn read_text(path: &Path) -> Result<String, ParseError> {
 /// if `overwrite` is set. An Acclaim motion saved as `.bvh` is converted with
 /// [`bvh::from_acclaim`]. No existing file is replaced unless `overwrite` is set.
 pub fn save(motion: &Motion, path: &Path, asf_for_amc: Option<&Path>, overwrite: bool) -> Result<Vec<PathBuf>, WriteError> {
-    let format = Format::from_path(path)
-        .ok_or_else(|| WriteError::Unsupported(format!("{}: unknown output extension: expected .amc, .bvh or .bap", path.display())))?;
+    let format =
+        Format::from_path(path).ok_or_else(|| WriteError::Unsupported(format!("{}: unknown output extension: expected .amc, .bvh or .bap", path.display())))?;
     if !overwrite && path.exists() {
         return Err(WriteError::Exists(path.to_path_buf()));
     }

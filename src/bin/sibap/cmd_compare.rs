@@ -353,11 +353,8 @@ fn rd_svg(rd: &[(String, String, Vec<RdPoint>)]) -> DrawResult<String> {
         root.fill(&WHITE)?;
         let root = root.titled("Rate-distortion: file size against DEF (lower left is better)", ("sans-serif", 18))?;
         // One legend for every panel, in a strip under the title (wrapped to the width).
-        let entries: Vec<(&str, RGBColor, bool)> = SERIES
-            .iter()
-            .map(|(_, l, c)| (*l, *c, false))
-            .chain(LOSSLESS.iter().map(|(_, l, c)| (*l, *c, true)))
-            .collect();
+        let entries: Vec<(&str, RGBColor, bool)> =
+            SERIES.iter().map(|(_, l, c)| (*l, *c, false)).chain(LOSSLESS.iter().map(|(_, l, c)| (*l, *c, true))).collect();
         let mut placed = Vec::new();
         let (mut x, mut line) = (10i32, 0i32);
         for (label, color, dashed) in entries {
@@ -426,8 +423,7 @@ fn rd_svg(rd: &[(String, String, Vec<RdPoint>)]) -> DrawResult<String> {
 
 /// Viridis-like colour of `t` in `[0, 1]`.
 fn colour(t: f64) -> RGBColor {
-    const STOPS: [(f64, (u8, u8, u8)); 5] =
-        [(0.0, (68, 1, 84)), (0.25, (59, 82, 139)), (0.5, (33, 145, 140)), (0.75, (94, 201, 98)), (1.0, (253, 231, 37))];
+    const STOPS: [(f64, (u8, u8, u8)); 5] = [(0.0, (68, 1, 84)), (0.25, (59, 82, 139)), (0.5, (33, 145, 140)), (0.75, (94, 201, 98)), (1.0, (253, 231, 37))];
     let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 1.0 };
     let i = STOPS.iter().position(|(s, _)| *s >= t).unwrap_or(4).max(1);
     let ((s0, a), (s1, b)) = (STOPS[i - 1], STOPS[i]);
@@ -470,12 +466,8 @@ where
     let nstep = s.nds.windows(2).map(|w| w[1] - w[0]).min().unwrap_or(1) as f64;
     let (f0, f1) = (*s.fdfs.first().unwrap_or(&0) as f64 - fstep / 2.0, *s.fdfs.last().unwrap_or(&0) as f64 + fstep / 2.0);
     let (n0, n1) = (*s.nds.first().unwrap_or(&0) as f64 - nstep / 2.0, *s.nds.last().unwrap_or(&0) as f64 + nstep / 2.0);
-    let mut chart = ChartBuilder::on(&plot)
-        .caption(title, ("sans-serif", 14))
-        .margin(10)
-        .x_label_area_size(34)
-        .y_label_area_size(44)
-        .build_cartesian_2d(f0..f1, n0..n1)?;
+    let mut chart =
+        ChartBuilder::on(&plot).caption(title, ("sans-serif", 14)).margin(10).x_label_area_size(34).y_label_area_size(44).build_cartesian_2d(f0..f1, n0..n1)?;
     chart
         .configure_mesh()
         .disable_mesh()

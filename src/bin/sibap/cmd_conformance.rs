@@ -351,8 +351,8 @@ fn suite_files(suite: &Path, corpus: &Path) -> anyhow::Result<(SuiteFiles, Manif
     files.push(("manifest.json".into(), format!("{}\n", serde_json::to_string_pretty(&manifest)?).into_bytes()));
     let readme_path = suite.join("README.md");
     let readme = std::fs::read_to_string(&readme_path).with_context(|| format!("cannot read {}", readme_path.display()))?;
-    let readme = conf::with_coverage(&readme, &conf::coverage_markdown(&manifest))
-        .with_context(|| format!("{} lacks the coverage markers", readme_path.display()))?;
+    let readme =
+        conf::with_coverage(&readme, &conf::coverage_markdown(&manifest)).with_context(|| format!("{} lacks the coverage markers", readme_path.display()))?;
     files.push(("README.md".into(), readme.into_bytes()));
     Ok((files, manifest))
 }
@@ -360,7 +360,12 @@ fn suite_files(suite: &Path, corpus: &Path) -> anyhow::Result<(SuiteFiles, Manif
 /// Vectors whose current SHA-256 prefix `CHANGES.md` does not mention.
 fn unnoted_vectors(suite: &Path, manifest: &Manifest) -> Vec<String> {
     let changes = std::fs::read_to_string(suite.join("CHANGES.md")).unwrap_or_default();
-    manifest.vectors.iter().filter(|e| !changes.contains(&format!("`{}` {}", e.name, &e.sha256[..12]))).map(|e| format!("`{}` {}", e.name, &e.sha256[..12])).collect()
+    manifest
+        .vectors
+        .iter()
+        .filter(|e| !changes.contains(&format!("`{}` {}", e.name, &e.sha256[..12])))
+        .map(|e| format!("`{}` {}", e.name, &e.sha256[..12]))
+        .collect()
 }
 
 fn generate(a: GenerateArgs) -> anyhow::Result<ExitCode> {
@@ -396,7 +401,11 @@ fn generate(a: GenerateArgs) -> anyhow::Result<ExitCode> {
             println!("CHANGES.md has no note for {u}");
         }
         let ok = changed.is_empty() && stale.is_empty() && unnoted.is_empty();
-        println!("{} vectors: {}", manifest.vectors.len(), if ok { "the suite is up to date" } else { "the suite is NOT up to date (run `sibap conformance generate`)" });
+        println!(
+            "{} vectors: {}",
+            manifest.vectors.len(),
+            if ok { "the suite is up to date" } else { "the suite is NOT up to date (run `sibap conformance generate`)" }
+        );
         return Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) });
     }
     std::fs::create_dir_all(suite.join("vectors"))?;

@@ -80,7 +80,18 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
         if let Some(h) = &r.header {
             println!(
                 "SIB {} profile {:?}, {} frames at {} fps ({:.3} s), {} source DOFs, {} coded, FDF {}, b = {} ({} byte indices), n_d = {}, {} segments",
-                h.version, h.profile, h.frame_count, h.frame_rate, h.duration_seconds, h.source_dofs, h.coded_dofs, h.fdf, h.index_bits, h.index_bytes, h.segment_frames, h.segment_count
+                h.version,
+                h.profile,
+                h.frame_count,
+                h.frame_rate,
+                h.duration_seconds,
+                h.source_dofs,
+                h.coded_dofs,
+                h.fdf,
+                h.index_bits,
+                h.index_bytes,
+                h.segment_frames,
+                h.segment_count
             );
             if !h.uncoded_dofs.is_empty() {
                 println!("uncoded DOFs (constant): {:?}", h.uncoded_dofs);
@@ -97,7 +108,10 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
             println!("  {:>8}  {}  {:>8} bytes{}", c.offset, c.chunk_type, c.length, if c.crc_ok { "" } else { "  CRC MISMATCH" });
         }
         if !r.segments.is_empty() {
-            println!("segments:\n  {:>4} {:>8} {:>7} {:>5} {:>6} {:>6} {:>6} {:>9} {:>9}", "#", "offset", "first", "rows", "mode", "anchor", "table", "payload", "dropped");
+            println!(
+                "segments:\n  {:>4} {:>8} {:>7} {:>5} {:>6} {:>6} {:>6} {:>9} {:>9}",
+                "#", "offset", "first", "rows", "mode", "anchor", "table", "payload", "dropped"
+            );
             for s in &r.segments {
                 println!(
                     "  {:>4} {:>8} {:>7} {:>5} {:>6} {:>6} {:>6} {:>9} {:>9}",

@@ -239,13 +239,7 @@ fn print_report(r: &Report, o: &EncodeOptions, e: &Encoded) {
     let kept = if e.stats.open_loop_kept { " (the open-loop coding of these parameters measured better and was kept)" } else { "" };
     println!("encoder   {variant}, b = {}, K = {}{kept}", r.bits, r.k);
     match &e.stats.search {
-        Some(s) => println!(
-            "search    {}: {} candidates, {} measured, {:.2} s",
-            goal_text(o),
-            s.candidates,
-            s.measured,
-            s.seconds
-        ),
+        Some(s) => println!("search    {}: {} candidates, {} measured, {:.2} s", goal_text(o), s.candidates, s.measured, s.seconds),
         None => println!("search    none ({})", goal_text(o)),
     }
     let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
@@ -307,7 +301,11 @@ pub fn encode(a: EncodeArgs) -> anyhow::Result<ExitCode> {
         bail!("{}: no such file or directory (give a .amc, .bvh or .bap file or a directory of them)", a.input.display());
     }
     if a.output.is_dir() {
-        bail!("{}: is a directory; give the output file name, e.g. -o {}.sib", a.output.display(), a.input.file_stem().and_then(|s| s.to_str()).unwrap_or("out"));
+        bail!(
+            "{}: is a directory; give the output file name, e.g. -o {}.sib",
+            a.output.display(),
+            a.input.file_stem().and_then(|s| s.to_str()).unwrap_or("out")
+        );
     }
     if a.output.exists() && !a.force {
         bail!("{}: already exists; refusing to overwrite it (pass --force to replace it)", a.output.display());
