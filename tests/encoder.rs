@@ -701,31 +701,6 @@ fn sweep_closed_vs_open() {
     eprintln!("open-loop coding kept in {fails} of {total} encodings");
 }
 
-/// Size, DEF and T*DEF of the improved encoder at F = 0, one segment, over K
-/// (`docs/encoder.md` section 4). `cargo test --release --test encoder -- --ignored k_sweep --nocapture`
-#[test]
-#[ignore]
-fn k_sweep() {
-    let c = corpus().unwrap();
-    for f in ["amc/35_01.amc", "amc/49_18.amc", "amc/backflip.amc", "bvh/131_01.bvh"] {
-        let m = load(&c, f);
-        let nd = (m.frame_count() - 1) as u16;
-        let mut line = format!("{f}:");
-        for k in [0.0, 0.005, 0.01, 0.02, 0.05, 0.1] {
-            let e = encode(&m, &EncodeOptions::fixed(0, nd, k)).unwrap();
-            let (d, mx) = errors(&e);
-            line += &format!(" K={k}: {}B def {d:.3} max {mx:.3} TxDEF {:.0};", e.bytes.len(), e.bytes.len() as f64 * d);
-        }
-        eprintln!("{line}");
-    }
-}
-
-/// What the spec's reserved coding modes could save, on the `.sib` files of a directory
-/// (`SIB_DIR`, default: encode the demo): per file, the bytes of the index part and of
-/// the row masks as written, with indices packed into `ceil(log2 L)` bits ("narrower
-/// indices"), and at the order-0 entropy of each segment's indices and of each column's
-/// mask bits ("entropy-coded"), next to zstd -19 of the whole file.
-/// `SIB_DIR=/tmp/sib cargo test --release --test encoder -- --ignored later_modes --nocapture`
 #[test]
 #[ignore]
 fn later_modes_estimate() {
@@ -780,6 +755,13 @@ fn later_modes_estimate() {
         let b = bytes.len() as f64;
         let est_p = b - idx + packed;
         let est_e = b - idx + ent - mask + mask_ent;
+        // The finding this estimate backs (docs/encoder.md section 11): where indices
+        // matter, equal-frequency tables leave them at their order-0 entropy and use
+        // (nearly) every entry, so neither later mode could shrink them.
+        if idx >= 1000.0 {
+            assert!(ent >= 0.95 * idx, "{name}: indices entropy-code to {ent:.0} of {idx:.0} bytes");
+            assert!(packed >= 0.99 * idx, "{name}: indices pack to {packed:.0} of {idx:.0} bytes");
+        }
         let z = zstd::encode_all(&bytes[..], 19).unwrap().len() as f64;
         println!(
             "| {name} | {b} | {idx:.0} | {packed:.0} | {ent:.0} | {mask:.0} | {mask_ent:.0} | {est_p:.0} ({:.0} %) | {est_e:.0} ({:.0} %) | {z} ({:.0} %) |",

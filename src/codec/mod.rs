@@ -99,20 +99,11 @@ impl Default for Settings {
 
 /// Closed-loop refits per segment in the improved encoder.
 pub const DEFAULT_REFITS: usize = 2;
-/// The paper's sparsing coefficient (Sec. V-A), the default of [`Variant::Paper`].
+/// The default sparsing coefficient of both variants: the paper's (Sec. V-A); the
+/// improved criterion reads it as a position tolerance of 1 mm per DOF. (A smaller
+/// default makes the figure of merit T·DEF prefer nearly lossless all-float files;
+/// see `docs/encoder.md`.)
 pub const DEFAULT_K: f64 = 0.1;
-/// The default `K` of [`Variant::Improved`], whose criterion reads `K` as a position
-/// tolerance in centimetres: 1 mm per DOF. (A smaller default makes the figure of
-/// merit T·DEF prefer nearly lossless all-float files; see `docs/encoder.md`.)
-pub const DEFAULT_K_IMPROVED: f64 = 0.1;
-
-/// The default `K` of a variant.
-pub fn default_k(variant: Variant) -> f64 {
-    match variant {
-        Variant::Paper => DEFAULT_K,
-        Variant::Improved => DEFAULT_K_IMPROVED,
-    }
-}
 
 /// The `K` values an error-bounded search tries when `K` is not given.
 ///
@@ -129,7 +120,7 @@ pub fn default_k(variant: Variant) -> f64 {
 pub fn k_ladder(variant: Variant, goal: Goal, points: usize) -> Vec<f64> {
     let centre = match (variant, goal) {
         (Variant::Paper, _) | (_, Goal::MinMerit { .. }) => {
-            let k = default_k(variant);
+            let k = DEFAULT_K;
             return vec![4.0 * k, 2.0 * k, k, k / 2.0, 0.0];
         }
         (Variant::Improved, Goal::MaxDefCm(x)) => x / points.max(1) as f64,
@@ -168,7 +159,7 @@ pub struct EncodeOptions {
     pub fdf: Option<u16>,
     /// Fixed `n_d`, else searched over `1..=min(65535, n-1)`.
     pub segment_frames: Option<u16>,
-    /// Fixed `K`; else the variant's default ([`default_k`]), and for error bounds the
+    /// Fixed `K`; else [`DEFAULT_K`], and for error bounds the
     /// ladder [`k_ladder`] derived from the bound.
     pub k: Option<f64>,
     pub search: SearchMode,
@@ -345,9 +336,12 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
     // F, n_d and K: fixed or searched.
     let fdf_fixed = opts.fdf.map(|f| f.min(m as u16));
     let nd_max = prep.max_segment_frames();
+    // The search's evaluator holds the reference motion the final file is measured
+    // against too; without a search it is built below.
+    let mut evaluator = None;
     let search_outcome = match opts.goal {
         Some(goal) => {
-            let eval = evaluate::Evaluator::new(motion, opts.search == SearchMode::Pruned)?;
+            let eval = &*evaluator.insert(evaluate::Evaluator::new(motion, opts.search == SearchMode::Pruned)?);
             let scale = match (goal, eval.cm_per_unit) {
                 (Goal::MinMerit { .. }, _) => 1.0,
                 (_, Some(cm)) => cm,
@@ -357,7 +351,7 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
             let constant = empty.to_bytes_unchecked().len() as u64;
             let ks = match (opts.k, goal) {
                 (None, Goal::MaxDefCm(_) | Goal::MaxErrorCm(_)) => k_ladder(settings.variant, goal, eval.reference.item_names().len()),
-                (k, _) => vec![k.unwrap_or(default_k(settings.variant))],
+                (k, _) => vec![k.unwrap_or(DEFAULT_K)],
             };
             let space = SearchSpace {
                 ks,
@@ -370,25 +364,32 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
                     None => (1..=nd_max).collect(),
                 },
             };
-            let searcher = search::Searcher { prep: &prep, settings: &settings, eval: &eval, constant, width, scale };
+            let searcher = search::Searcher { prep: &prep, settings: &settings, eval, constant, width, scale };
             Some(search::run(&searcher, &space, &goal, opts.search)?)
         }
         _ => None,
     };
     let (fdf, nd, k) = match &search_outcome {
         Some(o) => (o.fdf, o.segment_frames, o.k),
-        None => (fdf_fixed.unwrap_or(0), opts.segment_frames.unwrap_or(1), opts.k.unwrap_or(default_k(settings.variant))),
+        None => (fdf_fixed.unwrap_or(0), opts.segment_frames.unwrap_or(1), opts.k.unwrap_or(DEFAULT_K)),
     };
 
     // The file, and in closed loop the open-loop coding at the same parameters.
-    let reference = crate::metrics::Reference::new(motion).map_err(|e| EncodeError::Input(format!("{e}; the motion's skeleton cannot be posed")))?;
-    let built = build(motion, &prep, &settings, &reference, skeleton.clone(), k, fdf, nd)?;
+    let owned_reference;
+    let reference = match &evaluator {
+        Some(e) => &e.reference,
+        None => {
+            owned_reference = crate::metrics::Reference::new(motion).map_err(|e| EncodeError::Input(format!("{e}; the motion's skeleton cannot be posed")))?;
+            &owned_reference
+        }
+    };
+    let built = build(motion, &prep, &settings, reference, skeleton.clone(), k, fdf, nd)?;
     let mut open_loop_kept = false;
     // Fixed parameters in closed loop: never worse than open loop at the same parameters.
     // (A search's file is always its chosen candidate, so the guard does not apply.)
     let built = if settings.loop_mode == LoopMode::Closed && opts.goal.is_none() {
         let open_settings = Settings { loop_mode: LoopMode::Open, ..settings.clone() };
-        let alt = build(motion, &prep, &open_settings, &reference, skeleton, k, fdf, nd)?;
+        let alt = build(motion, &prep, &open_settings, reference, skeleton, k, fdf, nd)?;
         if alt.report.def < built.report.def {
             open_loop_kept = true;
             alt
