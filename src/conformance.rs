@@ -113,6 +113,7 @@ pub fn code_token(code: ErrorCode) -> &'static str {
         ErrorCode::Overflow => "overflow",
         ErrorCode::BadSkeleton => "skel",
         ErrorCode::LimitExceeded => "limit",
+        ErrorCode::BadStream => "stream",
     }
 }
 

@@ -243,7 +243,7 @@ fn advise(bytes: &[u8], file: &SibFile, frames: &[f32], limits: &Limits, issues:
     }
     for (s, seg) in file.segments.iter().enumerate() {
         let floats = match &seg.body {
-            SegmentBody::Dense { floats, .. } | SegmentBody::Sparse { floats, .. } => floats,
+            SegmentBody::Dense { floats, .. } | SegmentBody::Sparse { floats, .. } | SegmentBody::Predictive { floats, .. } => floats,
         };
         let n = seg.anchor.iter().flatten().chain(&seg.table).chain(floats).filter(|v| is_sub(v)).count();
         note_sub(segm_at.get(s).copied().unwrap_or(0), n);
@@ -269,6 +269,8 @@ fn advise(bytes: &[u8], file: &SibFile, frames: &[f32], limits: &Limits, issues:
         widest_table = widest_table.max(l);
         let indices = match &seg.body {
             SegmentBody::Dense { indices, .. } | SegmentBody::Sparse { indices, .. } => indices,
+            // Mode 2 has no table; the table checks below see nothing to report.
+            SegmentBody::Predictive { .. } => &Vec::new(),
         };
         index_cells += indices.len();
         let mut used = vec![false; l];
@@ -423,6 +425,8 @@ fn cheaper_mode(file: &SibFile, s: usize, mut pose: Vec<f32>) -> Option<(&'stati
             let other = dense_payload_len(m, f, w, rows, l2, anchored);
             (other < size).then_some(("sparse", "dense", other, size))
         }
+        // A table mode cannot code a predictive segment's values exactly in general.
+        SegmentBody::Predictive { .. } => None,
     }
 }
 

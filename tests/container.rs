@@ -176,6 +176,7 @@ fn sparse_size_matches_its_formula() {
                 SegmentBody::Sparse { floats, indices, .. } => {
                     format::sparse_payload_len(4, 1, s.rows as usize, s.table.len(), s.anchor.is_some(), floats.len(), indices.len())
                 }
+                SegmentBody::Predictive { .. } => unreachable!("the sparse sample has no predictive segment"),
             };
     }
     assert_eq!(bytes.len(), expect);

@@ -30,6 +30,7 @@ pub mod bounds;
 mod evaluate;
 pub mod indexing;
 mod lanes;
+pub mod predictive;
 pub mod prep;
 pub mod search;
 pub mod sparsing;
@@ -194,6 +195,8 @@ pub struct Params {
     pub segment_frames: u16,
     pub bits: u8,
     pub k: f64,
+    /// Predictive mode (SIB 1.1): the global step `g` of the lever-weighted steps.
+    pub global_step: Option<f64>,
 }
 
 /// Counts describing an encoding.
@@ -414,7 +417,7 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
         search: search_outcome,
         seconds: start.elapsed().as_secs_f64(),
     };
-    Ok(Encoded { file, bytes, params: Params { fdf, segment_frames: nd, bits: settings.bits, k }, settings, decoded, decoded_motion, report, stats })
+    Ok(Encoded { file, bytes, params: Params { fdf, segment_frames: nd, bits: settings.bits, k, global_step: None }, settings, decoded, decoded_motion, report, stats })
 }
 
 /// One finished encoding.

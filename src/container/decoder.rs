@@ -15,6 +15,7 @@ use nom::Parser;
 use super::error::{err, ErrorCode, SibError};
 use super::format::*;
 use super::limits::Limits;
+use super::predictive::{apply_row, decode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
 use super::skel::parse_skel;
 use crate::motion::{FrameRate, Skeleton};
 
@@ -204,6 +205,16 @@ struct SegmentPlan<'p> {
     data: &'p [u8],
     /// Largest |value| the segment can add in one row, for the overflow pre-check.
     max_abs_value: f64,
+    /// Mode 2: column codings and steps (residuals are in `Body::residuals`).
+    predictive: Option<PredictivePlan>,
+}
+
+/// What a predictive segment (mode 2) needs beyond the common plan.
+struct PredictivePlan {
+    columns: Vec<ColumnCoding>,
+    steps: Vec<f32>,
+    /// Some column predicts with a slope, so values may grow quadratically over rows.
+    slopes: bool,
 }
 
 /// The decoding state after `HEAD`.
@@ -221,6 +232,10 @@ struct Body {
     table16: Vec<f32>,
     /// Pose copy for the rare overflow dry run.
     scratch: Vec<f32>,
+    /// Mode 2: the segment's residuals, decoded (and the stream checked) before any
+    /// of its frames is output; and each column's previous value `P2`.
+    residuals: Vec<i32>,
+    prev: Vec<f32>,
 }
 
 enum State {
@@ -265,6 +280,8 @@ impl Machine {
                     table8: Box::new([0.0; 256]),
                     table16: Vec::new(),
                     scratch: Vec::new(),
+                    residuals: Vec::new(),
+                    prev: Vec::new(),
                     header,
                 }));
                 Ok(())
@@ -371,7 +388,7 @@ impl Body {
             return err(ErrorCode::BadRowCount, base + 4, format!("row_count is {rows}, expected {want_rows}"));
         }
         let mode = CodingMode::from_code(mode).ok_or_else(|| {
-            SibError::new(ErrorCode::UnknownCodingMode, base + 6, format!("coding mode {mode} is not defined in SIB 1.0 (0 dense, 1 sparse)"))
+            SibError::new(ErrorCode::UnknownCodingMode, base + 6, format!("coding mode {mode} is not defined in SIB 1.1 (0 dense, 1 sparse, 2 predictive)"))
         })?;
         if flags & !1 != 0 {
             return err(ErrorCode::BadField, base + 7, format!("segment flags {flags:#04x} set reserved bits"));
@@ -379,6 +396,9 @@ impl Body {
         let bits = h.index_bits;
         if table_len > 1usize << bits {
             return err(ErrorCode::BadTableLen, base + 8, format!("table_len {table_len} exceeds 2^{bits}"));
+        }
+        if mode == CodingMode::Predictive && table_len != 0 {
+            return err(ErrorCode::BadTableLen, base + 8, format!("a predictive segment has no table; table_len is {table_len}, must be 0"));
         }
         let anchored = flags & 1 == 1;
         let (m, f, w) = (h.coded_dofs(), h.fdf as usize, h.index_width());
@@ -393,6 +413,12 @@ impl Body {
                 let least = sparse_payload_len(m, w, rows, table_len, anchored, 0, 0);
                 if p.len() < least {
                     return err(ErrorCode::BadLength, base, format!("sparse SEGM payload is {} bytes, at least {least} needed", p.len()));
+                }
+            }
+            CodingMode::Predictive => {
+                let least = predictive_payload_len(m, f, rows, anchored, 0);
+                if p.len() < least {
+                    return err(ErrorCode::BadLength, base, format!("predictive SEGM payload is {} bytes, at least {least} needed", p.len()));
                 }
             }
         }
@@ -451,8 +477,49 @@ impl Body {
                     return err(ErrorCode::BadLength, data_at + q as u64, format!("{} bytes left after the last sparse row", data.len() - q));
                 }
             }
+            CodingMode::Predictive => {
+                let (plan, max_value) = self.plan_predictive(data, data_at, base, rows)?;
+                let data = &data[3 * (m - f)..];
+                return Ok(Some(SegmentPlan { first_frame, rows, mode, anchor, data, max_abs_value: max_value, predictive: Some(plan) }));
+            }
         }
-        Ok(Some(SegmentPlan { first_frame, rows, mode, anchor, data, max_abs_value: max_abs }))
+        Ok(Some(SegmentPlan { first_frame, rows, mode, anchor, data, max_abs_value: max_abs, predictive: None }))
+    }
+
+    /// Mode 2 (spec 5.3) after the fixed part and anchor: column parameters, float
+    /// block, stream length, then the whole stream decoded into `self.residuals`, so
+    /// that a bad stream fails before any frame of the segment is output. Returns the
+    /// plan and the largest |value| one row can add.
+    fn plan_predictive(&mut self, data: &[u8], data_at: u64, base: u64, rows: usize) -> Result<(PredictivePlan, f64), SibError> {
+        let h = &self.header;
+        let (m, f) = (h.coded_dofs(), h.fdf as usize);
+        let mut columns = Vec::with_capacity(m - f);
+        for (j, b) in data[..3 * (m - f)].chunks_exact(3).enumerate() {
+            let at = data_at + 3 * j as u64;
+            let Some(predictor) = Predictor::from_code(b[1]) else {
+                return err(ErrorCode::BadField, at + 1, format!("predictor {} is not defined (0, 1, 2)", b[1]));
+            };
+            if b[2] as usize >= MODEL_COUNT {
+                return err(ErrorCode::BadField, at + 2, format!("model {} is not defined (0..=240)", b[2]));
+            }
+            columns.push(ColumnCoding { step_code: b[0], predictor, model: b[2] });
+        }
+        let floats_at = 3 * (m - f);
+        let floats = &data[floats_at..floats_at + 4 * rows * f];
+        let mut max_abs = check_finite(floats, data_at + floats_at as u64, "float column")?;
+        let stream_at = floats_at + 4 * rows * f;
+        let stream = &data[stream_at..];
+        let ok = if has_stream(&columns) { stream.len() >= STREAM_HEAD && (stream.len() - STREAM_HEAD) % 2 == 0 } else { stream.is_empty() };
+        if !ok {
+            return err(ErrorCode::BadLength, base, format!("predictive stream is {} bytes; it must be empty without models, else 16 plus an even count", stream.len()));
+        }
+        decode_residuals(&columns, rows, stream, data_at + stream_at as u64, &mut self.residuals)?;
+        let steps: Vec<f32> = columns.iter().map(|c| step_of_code(c.step_code)).collect();
+        let max_step = steps.iter().fold(0f32, |a, &b| a.max(b)) as f64;
+        let max_q = self.residuals.iter().fold(0u32, |a, &q| a.max(q.unsigned_abs())) as f64;
+        max_abs = max_abs.max(max_q * max_step);
+        let slopes = columns.iter().any(|c| c.predictor != Predictor::Previous);
+        Ok((PredictivePlan { columns, steps, slopes }, max_abs))
     }
 
     fn load_table(&mut self, table: &[u8], width: usize) {
@@ -480,7 +547,20 @@ impl Body {
         // |pose| + rows * max|value| below f32::MAX proves it cannot; otherwise decode
         // once without output to find out.
         let max_pose = cols.iter().map(|&c| self.pose[c as usize].abs() as f64).fold(0.0, f64::max);
-        if max_pose + plan.rows as f64 * plan.max_abs_value >= 1.0e38 {
+        // A slope predictor integrates residuals twice: |v| <= |P| + (r+1)^2 max|q·step|,
+        // up to rounding, which the factor 2 covers for r <= 512 (spec 5.3.2, informative
+        // note); longer slope segments always take the dry run.
+        let reach = match &plan.predictive {
+            Some(pp) if pp.slopes => {
+                if plan.rows > 512 {
+                    f64::INFINITY
+                } else {
+                    2.0 * ((plan.rows + 1) as f64).powi(2)
+                }
+            }
+            _ => plan.rows as f64,
+        };
+        if max_pose + reach * plan.max_abs_value >= 1.0e38 || (reach.is_infinite() && plan.max_abs_value > 0.0) {
             let mut scratch = std::mem::take(&mut self.scratch);
             scratch.clear();
             scratch.extend_from_slice(&self.pose);
@@ -504,7 +584,38 @@ impl Body {
 
     /// The hot loop: per value one look-up (or float read) and one addition.
     /// Returns whether every coded value is finite at the end.
-    fn run_rows(&self, plan: &SegmentPlan<'_>, pose: &mut [f32], mut emit: Option<&mut dyn FnMut(&[f32])>) -> bool {
+    fn run_rows(&mut self, plan: &SegmentPlan<'_>, pose: &mut [f32], emit: Option<&mut dyn FnMut(&[f32])>) -> bool {
+        if let Some(pp) = &plan.predictive {
+            return self.run_predictive_rows(plan, pp, pose, emit);
+        }
+        self.run_table_rows(plan, pose, emit)
+    }
+
+    /// Mode 2: per row, the float columns as in dense mode, then every other coded
+    /// column predicted from its last two values plus its residual times its step.
+    fn run_predictive_rows(&mut self, plan: &SegmentPlan<'_>, pp: &PredictivePlan, pose: &mut [f32], mut emit: Option<&mut dyn FnMut(&[f32])>) -> bool {
+        let h = &self.header;
+        let f = h.fdf as usize;
+        let (float_cols, coded_cols) = h.column_order.split_at(f);
+        let c = coded_cols.len();
+        // P2 := P1 at the segment's first row (spec 5.3.2), so a segment decodes alone.
+        self.prev.clear();
+        self.prev.extend(coded_cols.iter().map(|&k| pose[k as usize]));
+        let floats = &plan.data[..4 * plan.rows * f];
+        for r in 0..plan.rows {
+            for (&k, v) in float_cols.iter().zip(floats[4 * r * f..].chunks_exact(4)) {
+                add(pose, k, f32::from_le_bytes([v[0], v[1], v[2], v[3]]));
+            }
+            apply_row(pose, coded_cols, &pp.columns, &pp.steps, &mut self.prev, &self.residuals[r * c..(r + 1) * c]);
+            if let Some(e) = emit.as_mut() {
+                e(pose);
+            }
+        }
+        h.column_order.iter().all(|&k| pose[k as usize].is_finite())
+    }
+
+    /// Modes 0 and 1: per value one look-up (or float read) and one addition.
+    fn run_table_rows(&self, plan: &SegmentPlan<'_>, pose: &mut [f32], mut emit: Option<&mut dyn FnMut(&[f32])>) -> bool {
         let h = &self.header;
         let (m, f, w) = (h.coded_dofs(), h.fdf as usize, h.index_width());
         let cols = &h.column_order[..];
@@ -541,6 +652,7 @@ impl Body {
                     }
                 }
             }
+            CodingMode::Predictive => unreachable!("run_rows sends mode 2 to run_predictive_rows"),
             CodingMode::Sparse => {
                 let mask_len = m.div_ceil(8);
                 let mut q = 0usize;

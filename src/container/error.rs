@@ -30,10 +30,12 @@ pub enum ErrorCode {
     Overflow = 21,
     BadSkeleton = 22,
     LimitExceeded = 23,
+    /// SIB 1.1: a predictive segment's entropy-coded stream is inconsistent.
+    BadStream = 24,
 }
 
 impl ErrorCode {
-    pub const ALL: [ErrorCode; 23] = [
+    pub const ALL: [ErrorCode; 24] = [
         ErrorCode::BadSignature,
         ErrorCode::Truncated,
         ErrorCode::BadChunkType,
@@ -57,6 +59,7 @@ impl ErrorCode {
         ErrorCode::Overflow,
         ErrorCode::BadSkeleton,
         ErrorCode::LimitExceeded,
+        ErrorCode::BadStream,
     ];
 
     /// The spec's number for this code.
@@ -90,6 +93,7 @@ impl ErrorCode {
             ErrorCode::Overflow => "OVERFLOW",
             ErrorCode::BadSkeleton => "BAD_SKELETON",
             ErrorCode::LimitExceeded => "LIMIT_EXCEEDED",
+            ErrorCode::BadStream => "BAD_STREAM",
         }
     }
 

@@ -22,6 +22,8 @@ pub const FILE_CONSTANT: usize = 8 + CHUNK_OVERHEAD + HEAD_FIXED + CHUNK_OVERHEA
 
 pub const VERSION_MAJOR: u8 = 1;
 pub const VERSION_MINOR: u8 = 0;
+/// The minor version a file with predictive (mode 2) segments declares: 1.1.
+pub const VERSION_MINOR_PREDICTIVE: u8 = 1;
 /// Largest index width in bits.
 pub const MAX_INDEX_BITS: u8 = 16;
 /// Source DOF limit of the MPEG-4 BAP profile.
@@ -53,6 +55,9 @@ impl Profile {
 pub enum CodingMode {
     Dense = 0,
     Sparse = 1,
+    /// SIB 1.1: uniform quantization of a per-column prediction residual, static
+    /// models, interleaved rANS (spec 5.3).
+    Predictive = 2,
 }
 
 impl CodingMode {
@@ -60,6 +65,7 @@ impl CodingMode {
         match code {
             0 => Some(CodingMode::Dense),
             1 => Some(CodingMode::Sparse),
+            2 => Some(CodingMode::Predictive),
             _ => None,
         }
     }
@@ -143,6 +149,12 @@ pub fn dense_payload_len(coded: usize, fdf: usize, width: usize, rows: usize, ta
 #[allow(clippy::too_many_arguments)]
 pub fn sparse_payload_len(coded: usize, width: usize, rows: usize, table_len: usize, anchored: bool, present_floats: usize, present_indices: usize) -> usize {
     SEGM_FIXED + if anchored { 4 * coded } else { 0 } + 4 * table_len + rows * coded.div_ceil(8) + 4 * present_floats + width * present_indices
+}
+
+/// Payload bytes of a predictive segment (spec 5.3): `12 + 4m·a + 3(m−F) + 4rF + S`,
+/// with `S` the stream's bytes.
+pub fn predictive_payload_len(coded: usize, fdf: usize, rows: usize, anchored: bool, stream: usize) -> usize {
+    SEGM_FIXED + if anchored { 4 * coded } else { 0 } + 3 * (coded - fdf) + 4 * rows * fdf + stream
 }
 
 /// Whether bit `k` of an LSB-first bit mask is set.

@@ -112,6 +112,7 @@ pub fn inspect(bytes: &[u8]) -> Inspection {
                 let present = match &seg.body {
                     SegmentBody::Dense { .. } => seg.rows as usize * m,
                     SegmentBody::Sparse { floats, indices, .. } => floats.len() + indices.len(),
+                    SegmentBody::Predictive { .. } => seg.rows as usize * m,
                 };
                 out.segments.push(SegmentSummary {
                     index: i,

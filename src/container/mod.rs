@@ -32,6 +32,7 @@ pub mod format;
 pub mod inspect;
 pub mod limits;
 pub mod model;
+pub mod predictive;
 pub mod skel;
 pub mod synth;
 

@@ -16,6 +16,7 @@ use std::io::Cursor as IoCursor;
 use super::error::{err, ErrorCode, SibError};
 use super::format::*;
 use super::limits::Limits;
+use super::predictive::{apply_row, decode_residuals, encode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
 use super::skel::{parse_skel, write_skel};
 use crate::motion::{FrameRate, Skeleton};
 
@@ -59,6 +60,10 @@ pub enum SegmentBody {
     Dense { floats: Vec<f32>, indices: Vec<u16> },
     /// `rows * ceil(m/8)` mask bytes; the floats and indices present, in file order.
     Sparse { masks: Vec<u8>, floats: Vec<f32>, indices: Vec<u16> },
+    /// SIB 1.1 mode 2: per coded column `j >= F` its coding, `rows * F` float
+    /// differences, and `rows * (m - F)` residuals row by row (0 where the column's
+    /// model is 0). The writer entropy-codes the residuals (canonical rANS stream).
+    Predictive { columns: Vec<ColumnCoding>, floats: Vec<f32>, residuals: Vec<i32> },
 }
 
 /// One `SEGM` chunk.
@@ -77,6 +82,7 @@ impl Segment {
         match self.body {
             SegmentBody::Dense { .. } => CodingMode::Dense,
             SegmentBody::Sparse { .. } => CodingMode::Sparse,
+            SegmentBody::Predictive { .. } => CodingMode::Predictive,
         }
     }
 
@@ -87,6 +93,10 @@ impl Segment {
             SegmentBody::Dense { .. } => dense_payload_len(m, f, w, self.rows as usize, self.table.len(), self.anchor.is_some()),
             SegmentBody::Sparse { floats, indices, .. } => {
                 sparse_payload_len(m, w, self.rows as usize, self.table.len(), self.anchor.is_some(), floats.len(), indices.len())
+            }
+            SegmentBody::Predictive { columns, residuals, .. } => {
+                let stream = encode_residuals(columns, self.rows as usize, residuals).map_or(0, |s| s.len());
+                predictive_payload_len(m, f, self.rows as usize, self.anchor.is_some(), stream) + 4 * self.table.len()
             }
         }
     }
@@ -230,6 +240,17 @@ impl SibFile {
 
     /// The canonical bytes of this model, after checking that they form a valid file.
     pub fn write(&self) -> Result<Vec<u8>, SibError> {
+        for (s, seg) in self.segments.iter().enumerate() {
+            if let SegmentBody::Predictive { columns, residuals, .. } = &seg.body {
+                let expect = seg.rows as usize * columns.len();
+                if residuals.len() != expect || columns.len() != self.header.coded_dofs() - self.header.fdf as usize {
+                    return err(ErrorCode::BadLength, 0, format!("segment {s}: {} residuals and {} column codings for {expect} values", residuals.len(), columns.len()));
+                }
+                if let Err(e) = encode_residuals(columns, seg.rows as usize, residuals) {
+                    return err(ErrorCode::BadField, 0, format!("segment {s}: residuals cannot be coded: {e:?}"));
+                }
+            }
+        }
         let bytes = self.to_bytes_unchecked();
         let generous = Limits {
             max_source_dofs: u16::MAX as u32,
@@ -361,6 +382,19 @@ fn segment_payload(h: &FileHeader, seg: &Segment) -> Vec<u8> {
                 }
             }
         }
+        SegmentBody::Predictive { columns, floats, residuals } => {
+            for c in columns {
+                binrw_never_fails([c.step_code, c.predictor as u8, c.model].write(&mut out));
+            }
+            binrw_never_fails(floats.write_le(&mut out));
+            // Unencodable residuals (only in deliberately invalid models) write no stream.
+            let stream = if residuals.len() == seg.rows as usize * columns.len() {
+                encode_residuals(columns, seg.rows as usize, residuals).unwrap_or_default()
+            } else {
+                Vec::new()
+            };
+            binrw_never_fails(stream.write(&mut out));
+        }
     }
     out.into_inner()
 }
@@ -476,6 +510,9 @@ fn read_segment(p: &[u8], base: u64, h: &FileHeader, next_frame: u32) -> Result<
     if sf.table_len as u64 > 1u64 << h.index_bits {
         return err(ErrorCode::BadTableLen, base + 8, "table_len over 2^b");
     }
+    if mode == CodingMode::Predictive && table_len != 0 {
+        return err(ErrorCode::BadTableLen, base + 8, "a predictive segment has no table: table_len must be 0");
+    }
     let anchored = sf.flags == 1;
     let (m, f, w) = (h.coded_dofs(), h.fdf as usize, h.index_width());
     let mask_len = m.div_ceil(8);
@@ -483,6 +520,7 @@ fn read_segment(p: &[u8], base: u64, h: &FileHeader, next_frame: u32) -> Result<
     let length_ok = match mode {
         CodingMode::Dense => p.len() == fixed_part + rows * (4 * f + w * (m - f)),
         CodingMode::Sparse => p.len() >= fixed_part + rows * mask_len,
+        CodingMode::Predictive => p.len() >= predictive_payload_len(m, f, rows, anchored, 0),
     };
     if !length_ok {
         return err(ErrorCode::BadLength, base, "SEGM payload length does not match its fields");
@@ -552,6 +590,30 @@ fn read_segment(p: &[u8], base: u64, h: &FileHeader, next_frame: u32) -> Result<
             }
             SegmentBody::Sparse { masks, floats, indices }
         }
+        CodingMode::Predictive => {
+            let mut columns = Vec::with_capacity(m - f);
+            for j in 0..m - f {
+                let b = &p[o + 3 * j..o + 3 * j + 3];
+                let Some(predictor) = Predictor::from_code(b[1]) else {
+                    return err(ErrorCode::BadField, base + (o + 3 * j + 1) as u64, "predictor above 2");
+                };
+                if b[2] as usize >= MODEL_COUNT {
+                    return err(ErrorCode::BadField, base + (o + 3 * j + 2) as u64, "model id above 240");
+                }
+                columns.push(ColumnCoding { step_code: b[0], predictor, model: b[2] });
+            }
+            o += 3 * (m - f);
+            let floats = finite_run(p, o, rows * f, base, "float column")?;
+            o += 4 * rows * f;
+            let rest = p.len() - o;
+            let stream_ok = if has_stream(&columns) { rest >= STREAM_HEAD && (rest - STREAM_HEAD) % 2 == 0 } else { rest == 0 };
+            if !stream_ok {
+                return err(ErrorCode::BadLength, base, "predictive stream length does not match its columns");
+            }
+            let mut residuals = Vec::new();
+            decode_residuals(&columns, rows, &p[o..], base + o as u64, &mut residuals)?;
+            SegmentBody::Predictive { columns, floats, residuals }
+        }
     };
     Ok(Segment { first_frame: sf.first_frame, rows: sf.row_count, anchor, table, body })
 }
@@ -597,6 +659,18 @@ fn for_each_row(h: &FileHeader, seg: &Segment, pose: &mut [f32], emit: &mut dyn 
                     };
                     pose[cols[j] as usize] += v;
                 }
+                emit(pose);
+            }
+        }
+        SegmentBody::Predictive { columns, floats, residuals } => {
+            let steps: Vec<f32> = columns.iter().map(|c| step_of_code(c.step_code)).collect();
+            let mut prev: Vec<f32> = cols[f..].iter().map(|&c| pose[c as usize]).collect();
+            let c = columns.len();
+            for r in 0..seg.rows as usize {
+                for j in 0..f {
+                    pose[cols[j] as usize] += floats[r * f + j];
+                }
+                apply_row(pose, &cols[f..], columns, &steps, &mut prev, &residuals[r * c..(r + 1) * c]);
                 emit(pose);
             }
         }
