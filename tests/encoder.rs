@@ -128,6 +128,7 @@ fn tables_hold_no_unused_entries() {
                         used[i as usize] = true;
                     }
                 }
+                container::SegmentBody::Predictive { .. } => unreachable!("the v1 encoder writes modes 0 and 1"),
             }
             assert!(used.iter().all(|&u| u), "segment at {} has unused table entries", s.first_frame);
             assert!(s.table.windows(2).all(|w| w[0] < w[1]));
@@ -733,6 +734,7 @@ fn later_modes_estimate() {
             let (indices, masks) = match &s.body {
                 container::SegmentBody::Dense { indices, .. } => (indices, None),
                 container::SegmentBody::Sparse { indices, masks, .. } => (indices, Some(masks)),
+                container::SegmentBody::Predictive { .. } => continue,
             };
             let bits = (s.table.len().max(2) as f64).log2().ceil();
             idx += w * indices.len() as f64;
