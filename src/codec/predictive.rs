@@ -96,24 +96,41 @@ fn histogram(q: &[i32]) -> ([u32; SYMBOLS], f64) {
     (counts, raw)
 }
 
-/// Order-0 entropy of a histogram in bits: the fast estimate used to pick predictors.
-fn entropy_bits(counts: &[u32; SYMBOLS]) -> f64 {
-    let total: u32 = counts.iter().sum();
-    if total == 0 {
-        return 0.0;
-    }
-    let t = total as f64;
-    counts.iter().filter(|&&c| c > 0).map(|&c| -(c as f64) * (c as f64 / t).log2()).sum()
+/// Code length in bits of every symbol under every model, `-log2(f / 2^15)`.
+fn code_lengths() -> &'static [[f32; SYMBOLS]] {
+    static TABLE: std::sync::OnceLock<Vec<[f32; SYMBOLS]>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        (1..MODEL_COUNT as u8)
+            .map(|id| {
+                let mut one = [0u32; SYMBOLS];
+                std::array::from_fn(|s| {
+                    one[s] = 1;
+                    let b = cost_bits(id, &one) as f32;
+                    one[s] = 0;
+                    b
+                })
+            })
+            .collect()
+    })
 }
 
 /// The model (1-based id) that codes `counts` in the fewest bits, and those bits.
+/// (The same choice in the step search and in the file, so the file's error is the
+/// error the search measured.)
 fn best_model(counts: &[u32; SYMBOLS]) -> (u8, f64) {
-    (1..MODEL_COUNT as u8).map(|id| (id, cost_bits(id, counts))).fold((1, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+    let used: Vec<(usize, f32)> = counts.iter().enumerate().filter(|(_, &c)| c > 0).map(|(s, &c)| (s, c as f32)).collect();
+    let mut best = (1u8, f64::INFINITY);
+    for (i, lengths) in code_lengths().iter().enumerate() {
+        let bits: f32 = used.iter().map(|&(s, c)| c * lengths[s]).sum();
+        if (bits as f64) < best.1 {
+            best = (i as u8 + 1, bits as f64);
+        }
+    }
+    best
 }
 
-/// Code one column of one segment: every predictor, the cheapest kept. `exact_models`
-/// picks models by their exact cost (the file), else by entropy (the search).
-fn code_column(x: &[f32], start: f32, step_code: u8, exact_models: bool) -> CodedColumn {
+/// Code one column of one segment: every predictor, the cheapest kept.
+fn code_column(x: &[f32], start: f32, step_code: u8) -> CodedColumn {
     let step = step_of_code(step_code);
     let mut best: Option<(f64, CodedColumn)> = None;
     for predictor in Predictor::ALL {
@@ -121,11 +138,9 @@ fn code_column(x: &[f32], start: f32, step_code: u8, exact_models: bool) -> Code
         let (counts, raw) = histogram(&residuals);
         let (model, bits) = if residuals.iter().all(|&q| q == 0) {
             (0, 0.0)
-        } else if exact_models {
+        } else {
             let (id, bits) = best_model(&counts);
             (id, bits + raw)
-        } else {
-            (1, entropy_bits(&counts) + raw)
         };
         if best.as_ref().is_none_or(|b| bits < b.0) {
             best = Some((bits, CodedColumn { coding: ColumnCoding { step_code, predictor, model }, residuals, recon }));
@@ -137,11 +152,12 @@ fn code_column(x: &[f32], start: f32, step_code: u8, exact_models: bool) -> Code
 /// A whole coding at one global step: every segment's columns, and the reconstruction
 /// in the motion's layout.
 struct Coding {
-    segments: Vec<Vec<CodedColumn>>,
+    /// Per segment: its row count and its columns.
+    segments: Vec<(usize, Vec<CodedColumn>)>,
     decoded_motion: Vec<f32>,
 }
 
-fn code_all(prep: &Prepared, motion: &Motion, steps: &[u8], nd: usize, exact_models: bool) -> Coding {
+fn code_all(prep: &Prepared, motion: &Motion, steps: &[u8], nd: usize) -> Coding {
     let (n, m) = (prep.n, prep.m());
     let md = motion.dof_count();
     // Static columns keep frame 0's value, as the decoder's initial pose does.
@@ -159,7 +175,7 @@ fn code_all(prep: &Prepared, motion: &Motion, steps: &[u8], nd: usize, exact_mod
     let mut first = 1;
     while first < n {
         let end = (first + nd).min(n);
-        let cols: Vec<CodedColumn> = (0..m).map(|j| code_column(&prep.cols[j][first..end], last[j], steps[j], exact_models)).collect();
+        let cols: Vec<CodedColumn> = (0..m).map(|j| code_column(&prep.cols[j][first..end], last[j], steps[j])).collect();
         for (j, col) in cols.iter().enumerate() {
             last[j] = *col.recon.last().expect("a segment has rows");
             let c = prep.coded[j];
@@ -167,7 +183,7 @@ fn code_all(prep: &Prepared, motion: &Motion, steps: &[u8], nd: usize, exact_mod
                 decoded_motion[(first + r) * md + c] = v;
             }
         }
-        segments.push(cols);
+        segments.push((end - first, cols));
         first = end;
     }
     Coding { segments, decoded_motion }
@@ -218,12 +234,20 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         Some(g) => g,
         None => {
             let meets = |lg: f64| {
-                let c = code_all(&prep, motion, &steps_for(&prep, lg.exp2()), nd, false);
+                let c = code_all(&prep, motion, &steps_for(&prep, lg.exp2()), nd);
                 goal_value(goal, &reference.measure(&c.decoded_motion)) <= bound
             };
-            let (mut lo, mut hi) = (-24.0f64, 12.0f64);
-            if !meets(lo) {
-                return Err(EncodeError::Infeasible(format!("no predictive coding meets the bound {bound} (the finest steps do not)")));
+            // Coarse scan down from the largest step, then bisection. (Not bisection
+            // from the finest step: when steps are so fine that residuals hit the 2^24
+            // limit, the error grows again, e.g. for BAP integer units.)
+            let mut hi = 12.0f64;
+            let mut lo = hi - 2.0;
+            while !meets(lo) {
+                hi = lo;
+                lo -= 2.0;
+                if lo < -24.0 {
+                    return Err(EncodeError::Infeasible(format!("no predictive coding meets the bound {bound} (tried global steps down to 2^-24)")));
+                }
             }
             while hi - lo > 1.0 / 128.0 {
                 let mid = 0.5 * (lo + hi);
@@ -237,12 +261,8 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         }
     };
     let steps = steps_for(&prep, g);
-    let coding = code_all(&prep, motion, &steps, nd, true);
+    let coding = code_all(&prep, motion, &steps, nd);
     let report = reference.measure(&coding.decoded_motion);
-    if opts.global_step.is_none() && goal_value(goal, &report) > bound {
-        // Exact models can pick another predictor than the entropy estimate did.
-        return Err(EncodeError::Infeasible(format!("the final coding misses the bound {bound}: {}", goal_value(goal, &report))));
-    }
 
     let header = FileHeader {
         version_minor: VERSION_MINOR_PREDICTIVE,
@@ -258,8 +278,8 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     };
     let mut last: Vec<f32> = prep.cols.iter().map(|c| c[0]).collect();
     let mut segments = Vec::with_capacity(coding.segments.len());
-    for (s, cols) in coding.segments.iter().enumerate() {
-        let rows = cols[0].recon.len();
+    for (s, (rows, cols)) in coding.segments.iter().enumerate() {
+        let rows = *rows;
         let mut residuals = vec![0i32; rows * cols.len()];
         for (j, col) in cols.iter().enumerate() {
             for (r, &q) in col.residuals.iter().enumerate() {
@@ -292,7 +312,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     if decoded_motion.iter().zip(&coding.decoded_motion).any(|(a, b)| a.to_bits() != b.to_bits()) {
         return Err(EncodeError::Input("internal error: the predictive encoder's reconstruction differs from the decoder's".into()));
     }
-    let zeros: usize = coding.segments.iter().flatten().map(|c| c.residuals.iter().filter(|&&q| q == 0).count()).sum();
+    let zeros: usize = coding.segments.iter().flat_map(|(_, cols)| cols).map(|c| c.residuals.iter().filter(|&&q| q == 0).count()).sum();
     let total_values = prep.n.saturating_sub(1) * prep.m();
     let stats = Stats {
         frames: prep.n,
@@ -309,5 +329,14 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         seconds: start.elapsed().as_secs_f64(),
     };
     let settings = Settings { variant: Variant::Improved, loop_mode: LoopMode::Closed, bits: 8, rqt: None, refits: 0, anchor_every: opts.anchor_every };
-    Ok(Encoded { file, bytes, params: Params { fdf: 0, segment_frames: nd as u16, bits: 8, k: 0.0, global_step: Some(g) }, settings, decoded, decoded_motion, report, stats })
+    Ok(Encoded {
+        file,
+        bytes,
+        params: Params { fdf: 0, segment_frames: nd as u16, bits: 8, k: 0.0, global_step: Some(g) },
+        settings,
+        decoded,
+        decoded_motion,
+        report,
+        stats,
+    })
 }

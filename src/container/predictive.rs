@@ -330,7 +330,11 @@ pub fn decode_residuals(columns: &[ColumnCoding], rows: usize, stream: &[u8], at
     }
     for (i, &s) in rd.x.iter().enumerate() {
         if s != STATE_LOW {
-            return err(ErrorCode::BadStream, at + 4 * i as u64, format!("rANS state {i} ends at {s}, not 2^16: the stream does not decode to these residuals"));
+            return err(
+                ErrorCode::BadStream,
+                at + 4 * i as u64,
+                format!("rANS state {i} ends at {s}, not 2^16: the stream does not decode to these residuals"),
+            );
         }
     }
     Ok(())
@@ -489,9 +493,8 @@ mod tests {
 
     #[test]
     fn residuals_round_trip_through_the_stream() {
-        let columns: Vec<ColumnCoding> = (0..7u8)
-            .map(|j| ColumnCoding { step_code: 100, predictor: Predictor::Previous, model: if j == 3 { 0 } else { 1 + j * 34 } })
-            .collect();
+        let columns: Vec<ColumnCoding> =
+            (0..7u8).map(|j| ColumnCoding { step_code: 100, predictor: Predictor::Previous, model: if j == 3 { 0 } else { 1 + j * 34 } }).collect();
         let rows = 300;
         let mut seed = 12345u64;
         let residuals: Vec<i32> = (0..rows * 7)
