@@ -417,7 +417,16 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
         search: search_outcome,
         seconds: start.elapsed().as_secs_f64(),
     };
-    Ok(Encoded { file, bytes, params: Params { fdf, segment_frames: nd, bits: settings.bits, k, global_step: None }, settings, decoded, decoded_motion, report, stats })
+    Ok(Encoded {
+        file,
+        bytes,
+        params: Params { fdf, segment_frames: nd, bits: settings.bits, k, global_step: None },
+        settings,
+        decoded,
+        decoded_motion,
+        report,
+        stats,
+    })
 }
 
 /// One finished encoding.

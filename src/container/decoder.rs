@@ -511,7 +511,11 @@ impl Body {
         let stream = &data[stream_at..];
         let ok = if has_stream(&columns) { stream.len() >= STREAM_HEAD && (stream.len() - STREAM_HEAD) % 2 == 0 } else { stream.is_empty() };
         if !ok {
-            return err(ErrorCode::BadLength, base, format!("predictive stream is {} bytes; it must be empty without models, else 16 plus an even count", stream.len()));
+            return err(
+                ErrorCode::BadLength,
+                base,
+                format!("predictive stream is {} bytes; it must be empty without models, else 16 plus an even count", stream.len()),
+            );
         }
         decode_residuals(&columns, rows, stream, data_at + stream_at as u64, &mut self.residuals)?;
         let steps: Vec<f32> = columns.iter().map(|c| step_of_code(c.step_code)).collect();

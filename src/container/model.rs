@@ -244,7 +244,11 @@ impl SibFile {
             if let SegmentBody::Predictive { columns, residuals, .. } = &seg.body {
                 let expect = seg.rows as usize * columns.len();
                 if residuals.len() != expect || columns.len() != self.header.coded_dofs() - self.header.fdf as usize {
-                    return err(ErrorCode::BadLength, 0, format!("segment {s}: {} residuals and {} column codings for {expect} values", residuals.len(), columns.len()));
+                    return err(
+                        ErrorCode::BadLength,
+                        0,
+                        format!("segment {s}: {} residuals and {} column codings for {expect} values", residuals.len(), columns.len()),
+                    );
                 }
                 if let Err(e) = encode_residuals(columns, seg.rows as usize, residuals) {
                     return err(ErrorCode::BadField, 0, format!("segment {s}: residuals cannot be coded: {e:?}"));
