@@ -3,6 +3,7 @@
 
 use anyhow::{bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
+use sibap::codec::predictive::PredictiveOptions;
 use sibap::codec::{self, EncodeOptions, Encoded, Goal, LoopMode, SearchMode, Settings, Variant};
 use sibap::container;
 use sibap::metrics::{Reference, Space};
@@ -62,6 +63,18 @@ pub struct CodecArgs {
     /// search agrees with).
     #[arg(long)]
     pub exhaustive: bool,
+    /// Write SIB 1.1 predictive segments (mode 2: lever-weighted uniform quantization,
+    /// static models, rANS): much smaller at the same error, read by 1.1 decoders only.
+    /// Goal: --max-def-cm (default 2) or --max-error-cm; --nd sets the segment length
+    /// (default 480).
+    #[arg(long, conflicts_with_all = ["max_ratio", "fdf", "k", "paper", "open_loop", "exhaustive", "rqt"])]
+    pub predictive: bool,
+}
+
+/// What to run: the v1 encoder's options, or the predictive encoder's.
+pub struct Job {
+    pub v1: EncodeOptions,
+    pub predictive: Option<PredictiveOptions>,
 }
 
 impl CodecArgs {
@@ -70,7 +83,30 @@ impl CodecArgs {
         self.max_ratio.is_none() && self.max_def_cm.is_none() && self.max_error_cm.is_none() && !(self.fdf.is_some() && self.nd.is_some())
     }
 
-    fn options(&self) -> anyhow::Result<EncodeOptions> {
+    fn options(&self) -> anyhow::Result<Job> {
+        if self.predictive {
+            if self.bits != 8 {
+                bail!("--bits has no meaning with --predictive (predictive segments have no index table)");
+            }
+            let goal = match (self.max_def_cm, self.max_error_cm) {
+                (Some(x), _) => Some(Goal::MaxDefCm(x)),
+                (_, Some(x)) => Some(Goal::MaxErrorCm(x)),
+                _ => None,
+            };
+            let p = PredictiveOptions {
+                goal,
+                global_step: None,
+                segment_frames: self.nd.unwrap_or(codec::predictive::DEFAULT_SEGMENT_FRAMES),
+                anchor_every: self.anchor_every,
+            };
+            let mut v1 = self.v1_options()?;
+            v1.goal = goal.or(Some(Goal::MaxDefCm(codec::predictive::DEFAULT_DEF_CM)));
+            return Ok(Job { v1, predictive: Some(p) });
+        }
+        Ok(Job { v1: self.v1_options()?, predictive: None })
+    }
+
+    fn v1_options(&self) -> anyhow::Result<EncodeOptions> {
         let mut settings = if self.paper { Settings::paper() } else { Settings::improved() };
         if self.open_loop {
             settings.loop_mode = LoopMode::Open;
@@ -219,7 +255,15 @@ fn report_of(name: &str, motion: &Motion, e: &Encoded, output: Option<&Path>) ->
     }
 }
 
-fn goal_text(o: &EncodeOptions) -> String {
+fn goal_text(job: &Job) -> String {
+    let o = &job.v1;
+    if job.predictive.is_some() {
+        return match o.goal {
+            Some(Goal::MaxErrorCm(x)) => format!("predictive: largest steps with max error <= {x}"),
+            Some(Goal::MaxDefCm(x)) => format!("predictive: largest steps with DEF <= {x}"),
+            _ => "predictive".into(),
+        };
+    }
     match o.goal {
         None => "fixed parameters".into(),
         Some(Goal::MinMerit { max_ratio }) => format!("minimum T*DEF (eq. 10) with T <= {max_ratio} * 4mn (eq. 7)"),
@@ -228,8 +272,10 @@ fn goal_text(o: &EncodeOptions) -> String {
     }
 }
 
-fn print_report(r: &Report, o: &EncodeOptions, e: &Encoded) {
+fn print_report(r: &Report, job: &Job, e: &Encoded) {
+    let o = job;
     let variant = match (r.variant, r.loop_mode) {
+        _ if job.predictive.is_some() => "predictive (SIB 1.1 mode 2), closed loop",
         (Variant::Improved, LoopMode::Closed) => "improved, closed loop",
         (Variant::Improved, LoopMode::Open) => "improved, open loop",
         (Variant::Paper, LoopMode::Closed) => "paper criterion, closed loop",
@@ -237,19 +283,24 @@ fn print_report(r: &Report, o: &EncodeOptions, e: &Encoded) {
     };
     println!("motion    {}: {} frames at {} fps, {} DOFs ({} coded, {} static)", r.motion, r.frames, r.fps, r.motion_dofs, r.coded_dofs, r.static_dofs);
     let kept = if e.stats.open_loop_kept { " (the open-loop coding of these parameters measured better and was kept)" } else { "" };
-    println!("encoder   {variant}, b = {}, K = {}{kept}", r.bits, r.k);
+    match e.params.global_step {
+        Some(g) => println!("encoder   {variant}, global step g = {g:.5} (joint displacement per step, file units)"),
+        None => println!("encoder   {variant}, b = {}, K = {}{kept}", r.bits, r.k),
+    }
     match &e.stats.search {
         Some(s) => println!("search    {}: {} candidates, {} measured, {:.2} s", goal_text(o), s.candidates, s.measured, s.seconds),
+        None if job.predictive.is_some() => println!("search    {}", goal_text(o)),
         None => println!("search    none ({})", goal_text(o)),
     }
     let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+    let predictive = e.file.segments.iter().filter(|s| s.mode() == container::CodingMode::Predictive).count();
+    let modes =
+        if predictive > 0 { format!("{predictive} predictive") } else { format!("{} sparse, {} dense", r.sparse_segments, r.segments - r.sparse_segments) };
     println!(
-        "params    F = {} (FDF), n_d = {}: {} ({} sparse, {} dense), {}",
+        "params    F = {} (FDF), n_d = {}: {} ({modes}), {}",
         r.fdf,
         r.segment_frames,
         plural(r.segments as usize, "segment", "segments"),
-        r.sparse_segments,
-        r.segments - r.sparse_segments,
         plural(r.anchors as usize, "anchor", "anchors")
     );
     println!("size      {} bytes; raw f32 4mn = {} bytes; ratio {:.4} ({:.1} %)", r.bytes, r.raw_bytes, r.ratio, 100.0 * r.ratio);
@@ -269,7 +320,11 @@ fn load(path: &Path, asf: Option<&Path>, fps: Option<FrameRate>) -> anyhow::Resu
 
 /// Encode; the default goal (eq. 7 with f = 1) falls back to no size budget for clips
 /// so short that the header alone outweighs their raw size.
-fn encode_motion(m: &Motion, opts: &EncodeOptions, default_goal: bool) -> anyhow::Result<Encoded> {
+fn encode_motion(m: &Motion, job: &Job, default_goal: bool) -> anyhow::Result<Encoded> {
+    if let Some(p) = &job.predictive {
+        return codec::predictive::encode_predictive(m, p).map_err(|e| anyhow::anyhow!("{e}"));
+    }
+    let opts = &job.v1;
     match codec::encode(m, opts) {
         Err(codec::EncodeError::Infeasible(why)) if default_goal && matches!(opts.goal, Some(Goal::MinMerit { .. })) => {
             eprintln!("sibap: {}: {why}; searching without a size budget instead", m.name);
@@ -282,8 +337,8 @@ fn encode_motion(m: &Motion, opts: &EncodeOptions, default_goal: bool) -> anyhow
 }
 
 /// Encode, write atomically (refusing to replace unless `force`) and check the bytes.
-fn encode_one(m: &Motion, opts: &EncodeOptions, default_goal: bool, out: &Path, force: bool) -> anyhow::Result<Encoded> {
-    let e = encode_motion(m, opts, default_goal)?;
+fn encode_one(m: &Motion, job: &Job, default_goal: bool, out: &Path, force: bool) -> anyhow::Result<Encoded> {
+    let e = encode_motion(m, job, default_goal)?;
     motion::write_atomic(out, &e.bytes, force).map_err(|e| anyhow::anyhow!("{e} (pass --force to replace it)"))?;
     Ok(e)
 }
@@ -322,7 +377,7 @@ pub fn encode(a: EncodeArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn encode_dir(a: &EncodeArgs, opts: &EncodeOptions) -> anyhow::Result<ExitCode> {
+fn encode_dir(a: &EncodeArgs, opts: &Job) -> anyhow::Result<ExitCode> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(&a.input)
         .with_context(|| format!("cannot list {}", a.input.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
