@@ -174,7 +174,8 @@ fn main() {
         let prev_lever = at_def(m, &reference, &lever, Predictor::Previous, target);
         let lin_lever = at_def(m, &reference, &lever, Predictor::Linear, target);
         let best = prev.0.min(prev_lever.0).min(lin_lever.0);
-        let popts = sibap::codec::predictive::PredictiveOptions { goal: Some(sibap::codec::Goal::MaxDefCm(sib.report.def_cm.unwrap_or(target))), ..Default::default() };
+        let popts =
+            sibap::codec::predictive::PredictiveOptions { goal: Some(sibap::codec::Goal::MaxDefCm(sib.report.def_cm.unwrap_or(target))), ..Default::default() };
         let pred = sibap::codec::predictive::encode_predictive(m, &popts).expect("predictive");
         eprintln!("  predictive: {} bytes, DEF {:.4} (target {target:.4}), g {:?}", pred.bytes.len(), pred.report.def, pred.params.global_step);
         let unit = if sib.report.def_cm.is_some() { " cm" } else { "" };

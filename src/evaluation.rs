@@ -130,10 +130,15 @@ pub enum SibVariant {
     SparsePaper,
     /// The improved encoder (error-driven sparsing, refitted tables), `K = 0.1`.
     SparseImproved,
+    /// SIB 1.1 predictive segments (mode 2, [`codec::predictive`]) at the DEF of the
+    /// improved encoding when both are compared (else under the goal's bound).
+    Predictive,
 }
 
 impl SibVariant {
-    pub const ALL: [SibVariant; 3] = [SibVariant::Indexed, SibVariant::SparsePaper, SibVariant::SparseImproved];
+    pub const ALL: [SibVariant; 4] = [SibVariant::Indexed, SibVariant::SparsePaper, SibVariant::SparseImproved, SibVariant::Predictive];
+    /// The SIB v1.0 variants (table-index modes 0 and 1), the paper's format.
+    pub const V1: [SibVariant; 3] = [SibVariant::Indexed, SibVariant::SparsePaper, SibVariant::SparseImproved];
 
     /// Short machine name (CSV, command line).
     pub fn key(self) -> &'static str {
@@ -141,6 +146,7 @@ impl SibVariant {
             SibVariant::Indexed => "sib-indexed",
             SibVariant::SparsePaper => "sib-sparse-paper",
             SibVariant::SparseImproved => "sib-sparse-improved",
+            SibVariant::Predictive => "sib-predictive",
         }
     }
 
@@ -150,20 +156,21 @@ impl SibVariant {
             SibVariant::Indexed => "SIB indexed (K=0)",
             SibVariant::SparsePaper => "SIB sparse-indexed, paper",
             SibVariant::SparseImproved => "SIB sparse-indexed, improved",
+            SibVariant::Predictive => "SIB 1.1 predictive",
         }
     }
 
     pub fn settings(self) -> Settings {
         match self {
             SibVariant::Indexed | SibVariant::SparsePaper => Settings::paper(),
-            SibVariant::SparseImproved => Settings::improved(),
+            SibVariant::SparseImproved | SibVariant::Predictive => Settings::improved(),
         }
     }
 
     /// `K` for the minimum-merit search of Table I.
     pub fn k(self) -> f64 {
         match self {
-            SibVariant::Indexed => 0.0,
+            SibVariant::Indexed | SibVariant::Predictive => 0.0,
             SibVariant::SparsePaper | SibVariant::SparseImproved => codec::DEFAULT_K,
         }
     }
@@ -190,6 +197,10 @@ pub enum CodecKind {
     Sib(SibVariant),
     /// The MPEG-4-style baseline at the DEF of this SIB encoding.
     Baseline(SibVariant),
+    /// The baseline with lever-weighted per-DOF steps (the step allocation of the
+    /// predictive encoder, which MPEG-4's per-BAP scales allow) at the DEF of the
+    /// predictive encoding: the stronger MPEG-4-style comparison.
+    BaselineLever,
 }
 
 impl CodecKind {
@@ -199,6 +210,7 @@ impl CodecKind {
             CodecKind::Zstd => "zstd-19".into(),
             CodecKind::Sib(v) => v.key().into(),
             CodecKind::Baseline(v) => format!("baseline@{}", v.key()),
+            CodecKind::BaselineLever => "baseline-lever@sib-predictive".into(),
         }
     }
     pub fn label(self) -> String {
@@ -207,6 +219,7 @@ impl CodecKind {
             CodecKind::Zstd => "zstd -19 of raw".into(),
             CodecKind::Sib(v) => v.label().into(),
             CodecKind::Baseline(v) => format!("baseline at DEF of {}", v.label()),
+            CodecKind::BaselineLever => "baseline, lever-weighted steps, at DEF of SIB 1.1 predictive".into(),
         }
     }
 }
@@ -334,9 +347,19 @@ pub struct BaselineMatch {
 /// `target_def` (in the report's *file* units, [`ErrorReport::def`]), found by
 /// [`baseline::search_step`] with the DEF of `reference` as its error function.
 pub fn baseline_at_def(motion: &Motion, reference: &Reference, target_def: f64) -> BaselineMatch {
+    baseline_at_def_scaled(motion, reference, target_def, baseline::uniform_scales(motion.dof_count()))
+}
+
+/// Per-DOF step scales inversely proportional to how far each DOF moves the joints
+/// ([`crate::kinematics::dof_sensitivities`]): the predictive encoder's allocation.
+pub fn lever_scales(motion: &Motion) -> Vec<f32> {
+    crate::kinematics::dof_sensitivities(motion).iter().map(|s| (1.0 / s.max(1e-3)) as f32).collect()
+}
+
+/// [`baseline_at_def`] with the given per-DOF step scales.
+pub fn baseline_at_def_scaled(motion: &Motion, reference: &Reference, target_def: f64, scales: Vec<f32>) -> BaselineMatch {
     let start = Instant::now();
     let (frames, dofs) = (motion.frame_count(), motion.dof_count());
-    let scales = baseline::uniform_scales(dofs);
     let measure = |rec: &[f32]| reference.measure(rec).def;
     let (mut global_step, mut encoded) = baseline::search_step(&motion.values, frames, dofs, &scales, target_def, measure);
     let mut report = reference.measure(&encoded.reconstruction);
@@ -427,7 +450,10 @@ pub fn time_zstd_decode(raw: &[u8], frames: usize, level: i32, budget: Duration)
 }
 
 fn sib_params(e: &codec::Encoded) -> String {
-    format!("F={} n_d={} K={}", e.params.fdf, e.params.segment_frames, e.params.k)
+    match e.params.global_step {
+        Some(g) => format!("n_d={} g={g:.4}", e.params.segment_frames),
+        None => format!("F={} n_d={} K={}", e.params.fdf, e.params.segment_frames, e.params.k),
+    }
 }
 
 /// A short "walk.amc"-style name for a motion.
@@ -443,10 +469,27 @@ fn clip_name(motion: &Motion) -> String {
 /// of the [`SibVariant::SparsePaper`] encoding under the same goal.
 pub fn encode_variants(motion: &Motion, variants: &[SibVariant], goal: Goal) -> Result<Vec<(SibVariant, codec::Encoded)>, EvalError> {
     let mut order = variants.to_vec();
-    order.sort_by_key(|v| *v != SibVariant::SparsePaper);
+    // The paper's encoding first (the indexed one reuses its F and n_d), the predictive
+    // one last (it matches the improved encoding's DEF).
+    order.sort_by_key(|v| match v {
+        SibVariant::SparsePaper => 0,
+        SibVariant::Predictive => 2,
+        _ => 1,
+    });
     let mut paper_params = None;
     let mut out: Vec<(SibVariant, codec::Encoded)> = Vec::new();
     for variant in order {
+        if variant == SibVariant::Predictive {
+            let improved = out.iter().find(|(v, _)| *v == SibVariant::SparseImproved).map(|(_, e)| def_and_max(&e.report).0);
+            let goal = match (improved, goal) {
+                (Some(def), _) => Goal::MaxDefCm(def),
+                (None, g @ (Goal::MaxDefCm(_) | Goal::MaxErrorCm(_))) => g,
+                (None, Goal::MinMerit { .. }) => Goal::MaxDefCm(codec::predictive::DEFAULT_DEF_CM),
+            };
+            let sib = codec::predictive::encode_predictive(motion, &codec::predictive::PredictiveOptions { goal: Some(goal), ..Default::default() })?;
+            out.push((variant, sib));
+            continue;
+        }
         let options = match (variant, paper_params) {
             (SibVariant::Indexed, Some((f, nd))) => EncodeOptions::fixed(f, nd, 0.0).with_settings(variant.settings()),
             (SibVariant::Indexed, None) => {
@@ -541,6 +584,24 @@ pub fn compare_motion(motion: &Motion, opts: &CompareOptions) -> Result<ClipComp
             decode_ns_per_frame: ns,
             energy_mj: paper_energies_mj(base.encoded.bytes.len() as u64, duration),
         });
+        if variant == SibVariant::Predictive {
+            let lever = baseline_at_def_scaled(motion, &reference, sib.report.def, lever_scales(motion));
+            let (def, max_error) = def_and_max(&lever.report);
+            let ns = match opts.timing {
+                Some(b) => Some(time_baseline_decode(&lever.encoded.bytes, b)?),
+                None => None,
+            };
+            codecs.push(CodecResult {
+                kind: CodecKind::BaselineLever,
+                bytes: lever.encoded.bytes.len() as u64,
+                def,
+                max_error,
+                params: format!("step={} lever", lever.global_step),
+                encode_seconds: lever.seconds,
+                decode_ns_per_frame: ns,
+                energy_mj: paper_energies_mj(lever.encoded.bytes.len() as u64, duration),
+            });
+        }
     }
     Ok(ClipComparison { name: clip_name(motion), frames, dofs, fps: motion.frame_rate.fps(), duration_s: duration, unit, raw_bytes, codecs })
 }
@@ -595,7 +656,12 @@ pub fn rd_sweep(motion: &Motion, variants: &[SibVariant], def_targets: &[f64]) -
     let mut points = Vec::new();
     for &variant in variants {
         for &target in def_targets {
-            match codec::encode(motion, &variant.options(Goal::MaxDefCm(target))) {
+            let encoded = if variant == SibVariant::Predictive {
+                codec::predictive::encode_predictive(motion, &codec::predictive::PredictiveOptions { goal: Some(Goal::MaxDefCm(target)), ..Default::default() })
+            } else {
+                codec::encode(motion, &variant.options(Goal::MaxDefCm(target)))
+            };
+            match encoded {
                 Ok(sib) => {
                     let (def, max_error) = def_and_max(&sib.report);
                     // Looser bounds often land on the same file: keep it once.
@@ -609,6 +675,7 @@ pub fn rd_sweep(motion: &Motion, variants: &[SibVariant], def_targets: &[f64]) -
             }
         }
     }
+    let lever = variants.contains(&SibVariant::Predictive).then(|| lever_scales(motion));
     for &target in def_targets {
         let base = baseline_at_def(motion, &reference, target / scale);
         let (def, max_error) = def_and_max(&base.report);
@@ -620,6 +687,18 @@ pub fn rd_sweep(motion: &Motion, variants: &[SibVariant], def_targets: &[f64]) -
             target,
             params: format!("step={}", base.global_step),
         });
+        if let Some(scales) = &lever {
+            let base = baseline_at_def_scaled(motion, &reference, target / scale, scales.clone());
+            let (def, max_error) = def_and_max(&base.report);
+            points.push(RdPoint {
+                codec: "baseline-lever".into(),
+                bytes: base.encoded.bytes.len() as u64,
+                def,
+                max_error,
+                target,
+                params: format!("step={} lever", base.global_step),
+            });
+        }
     }
     Ok(points)
 }
@@ -827,6 +906,58 @@ pub fn markdown_summary(clips: &[ClipComparison]) -> String {
                 100.0 * s.energy_mj[2] / b.energy_mj[2],
             ));
         }
+    }
+    out
+}
+
+/// SIB 1.1 predictive segments against SIB v1.0 (the improved encoder) and both
+/// baselines, all at the improved encoding's DEF: the "does SIB win on size" table.
+pub fn markdown_predictive(clips: &[ClipComparison]) -> String {
+    let mut out = String::new();
+    out.push_str("| clip | DEF | SIB v1.0 improved KB | SIB 1.1 predictive KB (DEF) | baseline KB | baseline/lever KB | predictive / v1.0 | predictive / baseline | predictive / baseline-lever | decode ns/frame: predictive, v1.0, baseline, baseline-lever |\n");
+    out.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    let ns = |r: &CodecResult| r.decode_ns_per_frame.map_or("-".into(), |v| format!("{v:.0}"));
+    let (mut t_imp, mut t_pred, mut t_base, mut t_lever) = (0u64, 0u64, 0u64, 0u64);
+    for c in clips {
+        let (Some(imp), Some(pred), Some(base), Some(lever)) = (
+            c.get(CodecKind::Sib(SibVariant::SparseImproved)),
+            c.get(CodecKind::Sib(SibVariant::Predictive)),
+            c.get(CodecKind::Baseline(SibVariant::SparseImproved)),
+            c.get(CodecKind::BaselineLever),
+        ) else {
+            continue;
+        };
+        (t_imp, t_pred, t_base, t_lever) = (t_imp + imp.bytes, t_pred + pred.bytes, t_base + base.bytes, t_lever + lever.bytes);
+        out.push_str(&format!(
+            "| {} | {:.3} {} | {} | {} ({:.3}) | {} | {} | {:.2} | {:.2} | {:.2} | {}, {}, {}, {} |\n",
+            c.name,
+            imp.def,
+            c.unit,
+            kb(imp.bytes),
+            kb(pred.bytes),
+            pred.def,
+            kb(base.bytes),
+            kb(lever.bytes),
+            pred.bytes as f64 / imp.bytes as f64,
+            pred.bytes as f64 / base.bytes as f64,
+            pred.bytes as f64 / lever.bytes as f64,
+            ns(pred),
+            ns(imp),
+            ns(base),
+            ns(lever),
+        ));
+    }
+    if t_pred > 0 {
+        out.push_str(&format!(
+            "| **total** | | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | |\n",
+            kb(t_imp),
+            kb(t_pred),
+            kb(t_base),
+            kb(t_lever),
+            t_pred as f64 / t_imp as f64,
+            t_pred as f64 / t_base as f64,
+            t_pred as f64 / t_lever as f64
+        ));
     }
     out
 }

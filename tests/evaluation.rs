@@ -146,6 +146,15 @@ fn compare_on_the_demo_motion_gives_sane_numbers() {
     let t1 = markdown_table1(one);
     assert_eq!(t1.lines().count(), 3);
     assert!(!t1.lines().nth(2).unwrap().contains(" - "), "every cell filled: {t1}");
+    // The predictive encoding matches the improved one's DEF (never above it), and the
+    // lever-weighted baseline matches the predictive encoding's.
+    let imp = c.get(CodecKind::Sib(SibVariant::SparseImproved)).unwrap();
+    let pred = c.get(CodecKind::Sib(SibVariant::Predictive)).unwrap();
+    let lever = c.get(CodecKind::BaselineLever).unwrap();
+    assert!(pred.def <= imp.def * (1.0 + 1e-9) && pred.def >= imp.def * 0.9, "predictive DEF {} vs improved {}", pred.def, imp.def);
+    assert!(lever.def <= pred.def * (1.0 + 1e-12) && lever.def >= pred.def * (1.0 - MATCH_TOLERANCE), "lever baseline DEF {} vs {}", lever.def, pred.def);
+    let pt = markdown_predictive(one);
+    assert_eq!(pt.lines().count(), 4, "header, rule, one clip, total: {pt}");
 }
 
 /// The baseline's DEF is at most the SIB file's and within MATCH_TOLERANCE of it.
@@ -230,7 +239,8 @@ fn compare_command_writes_its_outputs() {
     assert!(stdout.contains("| demo-walk |"), "{stdout}");
     let csv = std::fs::read_to_string(p("c.csv")).unwrap();
     assert!(csv.starts_with(CSV_HEADER));
-    assert_eq!(csv.lines().count(), 1 + 2 + 2 * SibVariant::ALL.len());
+    // Header, raw, zstd, each SIB variant and its baseline, and the lever-weighted baseline.
+    assert_eq!(csv.lines().count(), 1 + 2 + 2 * SibVariant::ALL.len() + 1);
     for svg in ["rd.svg", "s.svg"] {
         let s = std::fs::read_to_string(p(svg)).unwrap();
         assert!(s.starts_with("<svg") && s.contains("</svg>"), "{svg}");

@@ -216,6 +216,7 @@ pub fn compare(a: CompareArgs) -> anyhow::Result<ExitCode> {
     println!("{}", ev::markdown_summary(&clips));
     println!("{}", ev::markdown_table1(&clips));
     println!("{}", ev::markdown_variant_summary(&clips));
+    println!("{}", ev::markdown_predictive(&clips));
     println!("Sizes in KB of 1024 bytes; energy: eq. (11), E_R = 1425 mJ/s, E_S = 177 mJ/s, 128 kbit/s = 131072 bit/s; '!' marks S/B > T (not receivable in real time).");
     if let Some(p) = &a.csv {
         write(p, format!("{}\n{}", ev::CSV_HEADER, ev::csv_rows(&clips)).as_bytes(), a.force)?;
@@ -223,11 +224,12 @@ pub fn compare(a: CompareArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(p) = &a.markdown {
         let md = format!(
-            "## Per codec\n\n{}\n## SIB against the baseline at the same DEF\n\n{}\n## Table I layout\n\n{}\n## Per SIB variant\n\n{}",
+            "## Per codec\n\n{}\n## SIB against the baseline at the same DEF\n\n{}\n## Table I layout\n\n{}\n## Per SIB variant\n\n{}\n## SIB 1.1 predictive at the DEF of SIB v1.0 improved\n\n{}",
             ev::markdown_table(&clips),
             ev::markdown_summary(&clips),
             ev::markdown_table1(&clips),
-            ev::markdown_variant_summary(&clips)
+            ev::markdown_variant_summary(&clips),
+            ev::markdown_predictive(&clips)
         );
         write(p, md.as_bytes(), a.force)?;
         eprintln!("wrote {}", p.display());
@@ -319,22 +321,26 @@ fn one_line(c: &ClipComparison) -> String {
     let base = ev::CodecKind::Baseline(SibVariant::SparseImproved);
     let def = c.get(imp).map_or(0.0, |r| r.def);
     format!(
-        "{}: {} frames, raw {} B, zstd {} B, SIB improved {} B at DEF {def:.3} {}, baseline {} B at the same DEF",
+        "{}: {} frames, raw {} B, zstd {} B, SIB improved {} B at DEF {def:.3} {}, baseline {} B at the same DEF; SIB 1.1 predictive {} B, baseline/lever {} B",
         c.name,
         c.frames,
         c.raw_bytes,
         size(ev::CodecKind::Zstd),
         size(imp),
         c.unit,
-        size(base)
+        size(base),
+        size(ev::CodecKind::Sib(SibVariant::Predictive)),
+        size(ev::CodecKind::BaselineLever)
     )
 }
 
-const SERIES: [(&str, &str, RGBColor); 4] = [
+const SERIES: [(&str, &str, RGBColor); 6] = [
     ("sib-indexed", "SIB indexed (K=0)", RGBColor(0x1f, 0x77, 0xb4)),
     ("sib-sparse-paper", "SIB sparse-indexed, paper", RGBColor(0xff, 0x7f, 0x0e)),
     ("sib-sparse-improved", "SIB sparse-indexed, improved", RGBColor(0x2c, 0xa0, 0x2c)),
+    ("sib-predictive", "SIB 1.1 predictive", RGBColor(0x94, 0x67, 0xbd)),
     ("baseline", "MPEG-4-style baseline", RGBColor(0xd6, 0x27, 0x28)),
+    ("baseline-lever", "baseline, lever-weighted steps", RGBColor(0x8c, 0x56, 0x4b)),
 ];
 
 const LOSSLESS: [(&str, &str, RGBColor); 2] =
