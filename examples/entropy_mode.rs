@@ -1,5 +1,9 @@
 //! What an entropy-coded segment mode could buy: an estimate, not a format.
 //!
+//! (Written before SIB 1.1's predictive mode existed, and kept as the record of the
+//! estimate that motivated it. The real mode, `codec::predictive`, is measured by
+//! `sibap compare`: see docs/results.md, "SIB 1.1: winning on size".)
+//!
 //! ```sh
 //! cargo run --release --example entropy_mode                      # the built-in demo walk
 //! cargo run --release --example entropy_mode -- ../shared/corpus/amc/*.amc
@@ -174,10 +178,6 @@ fn main() {
         let prev_lever = at_def(m, &reference, &lever, Predictor::Previous, target);
         let lin_lever = at_def(m, &reference, &lever, Predictor::Linear, target);
         let best = prev.0.min(prev_lever.0).min(lin_lever.0);
-        let popts =
-            sibap::codec::predictive::PredictiveOptions { goal: Some(sibap::codec::Goal::MaxDefCm(sib.report.def_cm.unwrap_or(target))), ..Default::default() };
-        let pred = sibap::codec::predictive::encode_predictive(m, &popts).expect("predictive");
-        eprintln!("  predictive: {} bytes, DEF {:.4} (target {target:.4}), g {:?}", pred.bytes.len(), pred.report.def, pred.params.global_step);
         let unit = if sib.report.def_cm.is_some() { " cm" } else { "" };
         let def_shown = sib.report.def_cm.unwrap_or(target);
         println!(
