@@ -241,6 +241,23 @@ pub struct CodecResult {
     pub decode_ns_per_frame: Option<f64>,
     /// Eq. (11) at [`PAPER_BANDWIDTHS`], mJ.
     pub energy_mj: [f64; 3],
+    /// SIB only: bytes of the optional `skel` chunk, *not* counted in `bytes` (see
+    /// [`compared_bytes`]).
+    pub skel_bytes: u64,
+}
+
+/// The bytes of a SIB file that the comparison counts: the file without its `skel`
+/// chunk. The baseline stream, like an MPEG-4 BAP stream, carries no skeleton (the
+/// body model is known to the decoder), and a SIB decoder does not need `skel` to
+/// reconstruct the frames (spec 6); counting it would charge SIB ~1.4 KB per CMU clip
+/// (1377 bytes on every AMC file) that the other side does not pay.
+pub fn compared_bytes(e: &codec::Encoded) -> u64 {
+    e.bytes.len() as u64 - skel_chunk_bytes(e)
+}
+
+/// Bytes of the `skel` chunk of an encoding (framing included), 0 without one.
+pub fn skel_chunk_bytes(e: &codec::Encoded) -> u64 {
+    e.file.skeleton.as_ref().map_or(0, |(s, l)| 12 + crate::container::skel::write_skel(s, l).map_or(0, |p| p.len() as u64))
 }
 
 /// Every codec on one clip.
@@ -532,6 +549,7 @@ pub fn compare_motion(motion: &Motion, opts: &CompareOptions) -> Result<ClipComp
         encode_seconds: 0.0,
         decode_ns_per_frame: None,
         energy_mj: paper_energies_mj(raw_bytes, duration),
+        skel_bytes: 0,
     });
     let t = Instant::now();
     if let Some(z) = zstd_size(&raw, opts.zstd_level) {
@@ -549,6 +567,7 @@ pub fn compare_motion(motion: &Motion, opts: &CompareOptions) -> Result<ClipComp
             encode_seconds: secs,
             decode_ns_per_frame: ns,
             energy_mj: paper_energies_mj(z, duration),
+            skel_bytes: 0,
         });
     }
 
@@ -560,13 +579,14 @@ pub fn compare_motion(motion: &Motion, opts: &CompareOptions) -> Result<ClipComp
         };
         codecs.push(CodecResult {
             kind: CodecKind::Sib(variant),
-            bytes: sib.bytes.len() as u64,
+            bytes: compared_bytes(&sib),
             def,
             max_error,
             params: sib_params(&sib),
             encode_seconds: sib.stats.seconds,
             decode_ns_per_frame: ns,
-            energy_mj: paper_energies_mj(sib.bytes.len() as u64, duration),
+            energy_mj: paper_energies_mj(compared_bytes(&sib), duration),
+            skel_bytes: skel_chunk_bytes(&sib),
         });
         let base = baseline_at_def(motion, &reference, sib.report.def);
         let (def, max_error) = def_and_max(&base.report);
@@ -583,6 +603,7 @@ pub fn compare_motion(motion: &Motion, opts: &CompareOptions) -> Result<ClipComp
             encode_seconds: base.seconds,
             decode_ns_per_frame: ns,
             energy_mj: paper_energies_mj(base.encoded.bytes.len() as u64, duration),
+            skel_bytes: 0,
         });
         if variant == SibVariant::Predictive {
             let lever = baseline_at_def_scaled(motion, &reference, sib.report.def, lever_scales(motion));
@@ -600,6 +621,7 @@ pub fn compare_motion(motion: &Motion, opts: &CompareOptions) -> Result<ClipComp
                 encode_seconds: lever.seconds,
                 decode_ns_per_frame: ns,
                 energy_mj: paper_energies_mj(lever.encoded.bytes.len() as u64, duration),
+                skel_bytes: 0,
             });
         }
     }
@@ -665,10 +687,10 @@ pub fn rd_sweep(motion: &Motion, variants: &[SibVariant], def_targets: &[f64]) -
                 Ok(sib) => {
                     let (def, max_error) = def_and_max(&sib.report);
                     // Looser bounds often land on the same file: keep it once.
-                    if points.iter().any(|p: &RdPoint| p.codec == variant.key() && p.bytes == sib.bytes.len() as u64 && p.def == def) {
+                    if points.iter().any(|p: &RdPoint| p.codec == variant.key() && p.bytes == compared_bytes(&sib) && p.def == def) {
                         continue;
                     }
-                    points.push(RdPoint { codec: variant.key().into(), bytes: sib.bytes.len() as u64, def, max_error, target, params: sib_params(&sib) });
+                    points.push(RdPoint { codec: variant.key().into(), bytes: compared_bytes(&sib), def, max_error, target, params: sib_params(&sib) });
                 }
                 Err(EncodeError::Infeasible(_)) => {}
                 Err(e) => return Err(e.into()),
@@ -801,7 +823,7 @@ pub fn paper_open_loop() -> Settings {
 
 /// CSV header of [`csv_rows`].
 pub const CSV_HEADER: &str =
-    "clip,frames,dofs,fps,duration_s,codec,bytes,ratio_to_raw,def,max_error,unit,params,encode_s,decode_ns_per_frame,energy_128k_mj,energy_1m_mj,energy_4m_mj";
+    "clip,frames,dofs,fps,duration_s,codec,bytes,ratio_to_raw,def,max_error,unit,params,encode_s,decode_ns_per_frame,energy_128k_mj,energy_1m_mj,energy_4m_mj,skel_bytes_not_counted";
 
 fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) {
@@ -817,7 +839,7 @@ pub fn csv_rows(clips: &[ClipComparison]) -> String {
     for c in clips {
         for r in &c.codecs {
             out.push_str(&format!(
-                "{},{},{},{},{:.4},{},{},{:.5},{:.6},{:.6},{},{},{:.4},{},{:.1},{:.1},{:.1}\n",
+                "{},{},{},{},{:.4},{},{},{:.5},{:.6},{:.6},{},{},{:.4},{},{:.1},{:.1},{:.1},{}\n",
                 csv_field(&c.name),
                 c.frames,
                 c.dofs,
@@ -835,6 +857,7 @@ pub fn csv_rows(clips: &[ClipComparison]) -> String {
                 r.energy_mj[0],
                 r.energy_mj[1],
                 r.energy_mj[2],
+                r.skel_bytes,
             ));
         }
     }

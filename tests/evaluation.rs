@@ -250,3 +250,19 @@ fn compare_command_writes_its_outputs() {
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
 }
+
+/// The compared SIB size is exactly the file written without its `skel` chunk.
+#[test]
+fn compared_bytes_are_the_file_without_skel() {
+    let motion = sibap::demo::walk_frames(120);
+    for e in [
+        sibap::codec::encode(&motion, &sibap::codec::EncodeOptions::fixed(4, 60, 0.1)).unwrap(),
+        sibap::codec::predictive::encode_predictive(&motion, &Default::default()).unwrap(),
+    ] {
+        let mut bare = e.file.clone();
+        bare.skeleton = None;
+        assert!(skel_chunk_bytes(&e) > 12, "the demo carries a skeleton");
+        assert_eq!(bare.write().unwrap().len() as u64, compared_bytes(&e));
+        assert_eq!(compared_bytes(&e) + skel_chunk_bytes(&e), e.bytes.len() as u64);
+    }
+}

@@ -217,7 +217,7 @@ pub fn compare(a: CompareArgs) -> anyhow::Result<ExitCode> {
     println!("{}", ev::markdown_table1(&clips));
     println!("{}", ev::markdown_variant_summary(&clips));
     println!("{}", ev::markdown_predictive(&clips));
-    println!("Sizes in KB of 1024 bytes; energy: eq. (11), E_R = 1425 mJ/s, E_S = 177 mJ/s, 128 kbit/s = 131072 bit/s; '!' marks S/B > T (not receivable in real time).");
+    println!("Sizes in KB of 1024 bytes; SIB sizes without the optional skel chunk (the baseline carries no skeleton; column skel_bytes_not_counted of --csv); energy: eq. (11), E_R = 1425 mJ/s, E_S = 177 mJ/s, 128 kbit/s = 131072 bit/s; '!' marks S/B > T (not receivable in real time).");
     if let Some(p) = &a.csv {
         write(p, format!("{}\n{}", ev::CSV_HEADER, ev::csv_rows(&clips)).as_bytes(), a.force)?;
         eprintln!("wrote {}", p.display());
