@@ -14,6 +14,7 @@ use nom::Parser;
 
 use super::error::{err, ErrorCode, SibError};
 use super::format::*;
+use super::kernels;
 use super::limits::Limits;
 use super::skel::parse_skel;
 use crate::motion::{FrameRate, Skeleton};
@@ -171,14 +172,10 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
         column_order.push(k);
     }
     let pose_at = order_at + 2 * coded_u;
-    let mut initial_pose = Vec::with_capacity(src_u);
-    for k in 0..src_u {
-        let o = pose_at + 4 * k;
-        let v = f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]);
-        if !v.is_finite() {
-            return err(ErrorCode::NonFinite, base + o as u64, format!("initial_pose[{k}] is not finite"));
-        }
-        initial_pose.push(v);
+    let pose_bytes = &p[pose_at..pose_at + 4 * src_u];
+    let initial_pose: Vec<f32> = pose_bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect();
+    if let Some(k) = initial_pose.iter().position(|v| !v.is_finite()) {
+        return err(ErrorCode::NonFinite, base + (pose_at + 4 * k) as u64, format!("initial_pose[{k}] is not finite"));
     }
     Ok(FileHeader {
         version_minor: minor,
@@ -221,6 +218,67 @@ struct Body {
     table16: Vec<f32>,
     /// Pose copy for the rare overflow dry run.
     scratch: Vec<f32>,
+    /// Whether the SIMD kernels run (`kernels::available()`); otherwise the scalar loops.
+    simd: bool,
+    /// Column-order working state of the SIMD kernels (`M + kernels::PAD` values).
+    col_state: Vec<f32>,
+    /// State position of each source DOF (`M` entries, each `< M + kernels::PAD`).
+    src_map: Vec<i32>,
+}
+
+/// Where [`Body::run_rows`] puts each reconstructed row.
+enum Rows<'a> {
+    /// Nowhere: the overflow dry run.
+    Discard,
+    /// One call per row with the pose (the streaming path: `Event::Frame`).
+    Emit(&'a mut dyn FnMut(&[f32])),
+    /// Row `r` of the segment into `out[r * M .. (r + 1) * M]` ([`decode_into`]).
+    Into(&'a mut [f32]),
+}
+
+impl Rows<'_> {
+    /// Output row `r`, held in the source-order `pose`.
+    #[inline]
+    fn put(&mut self, r: usize, pose: &[f32]) {
+        match self {
+            Rows::Discard => {}
+            Rows::Emit(e) => e(pose),
+            Rows::Into(out) => out[r * pose.len()..(r + 1) * pose.len()].copy_from_slice(pose),
+        }
+    }
+
+    /// Output row `r`, held in the column-order `state` of the SIMD kernels (`pose`
+    /// is updated only when the sink needs it).
+    ///
+    /// # Safety
+    /// AVX2 available; `src_map` is `Body::src_map` and `state` `Body::col_state`.
+    #[cfg(target_arch = "x86_64")]
+    #[inline]
+    unsafe fn put_columns(&mut self, r: usize, state: &[f32], src_map: &[i32], pose: &mut [f32]) {
+        let m = pose.len();
+        match self {
+            Rows::Discard => {}
+            Rows::Emit(e) => {
+                kernels::write_frame(state, src_map, pose);
+                e(pose)
+            }
+            Rows::Into(out) => kernels::write_frame(state, src_map, &mut out[r * m..(r + 1) * m]),
+        }
+    }
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests: force the scalar loops on this thread, to compare them with the kernels.
+    pub(crate) static FORCE_SCALAR: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn use_simd() -> bool {
+    #[cfg(test)]
+    if FORCE_SCALAR.with(|f| f.get()) {
+        return false;
+    }
+    kernels::available()
 }
 
 enum State {
@@ -239,8 +297,26 @@ struct Machine {
 
 type Sink<'s> = dyn FnMut(Event<'_>) + 's;
 
+/// Recovery mode: frames `first_frame .. first_frame + count` are lost. Streaming, an
+/// `Event::Lost`; into `direct` ([`decode_into`]), they repeat the last frame output,
+/// which is the one before `first_frame` (frames are reconstructed in order, and a
+/// segment is output whole or not at all).
+fn lost(sink: &mut Sink<'_>, direct: Option<&mut [f32]>, m: usize, first_frame: u32, count: u32) {
+    match direct {
+        Some(out) => {
+            let last = first_frame as usize - 1;
+            for i in first_frame as usize..(first_frame + count) as usize {
+                out.copy_within(last * m..(last + 1) * m, i * m);
+            }
+        }
+        None => sink(Event::Lost { first_frame, count }),
+    }
+}
+
 impl Machine {
-    fn on_chunk(&mut self, c: &ChunkRef<'_>, at: u64, sink: &mut Sink<'_>) -> Result<(), SibError> {
+    /// `direct`: the whole `n * M` output of [`decode_into`]; segment rows are written
+    /// there instead of being sent to the sink as `Event::Frame`.
+    fn on_chunk(&mut self, c: &ChunkRef<'_>, at: u64, sink: &mut Sink<'_>, direct: Option<&mut [f32]>) -> Result<(), SibError> {
         let limits = self.opts.limits;
         let recovery = self.opts.recovery == Recovery::ResumeAtAnchor;
         let crc_at = at + 8 + c.payload.len() as u64;
@@ -254,8 +330,21 @@ impl Machine {
                 }
                 let header = parse_head(c.payload, at + 8, &limits)?;
                 sink(Event::Header(&header));
-                sink(Event::Frame { index: 0, values: &header.initial_pose });
+                match direct {
+                    Some(out) => out[..header.initial_pose.len()].copy_from_slice(&header.initial_pose),
+                    None => sink(Event::Frame { index: 0, values: &header.initial_pose }),
+                }
                 let pose = header.initial_pose.clone();
+                let (m, src) = (header.coded_dofs(), header.source_dofs as usize);
+                // Source DOF -> state position: coded DOF `column_order[j]` at `j`, the
+                // uncoded DOFs (in source order) from `m + PAD` on.
+                let mut src_map = vec![-1i32; src];
+                for (j, &c) in header.column_order.iter().enumerate() {
+                    src_map[c as usize] = j as i32;
+                }
+                for (at, slot) in ((m + kernels::PAD) as i32..).zip(src_map.iter_mut().filter(|s| **s < 0)) {
+                    *slot = at;
+                }
                 self.state = State::Body(Box::new(Body {
                     pose,
                     next_frame: 1,
@@ -265,6 +354,9 @@ impl Machine {
                     table8: Box::new([0.0; 256]),
                     table16: Vec::new(),
                     scratch: Vec::new(),
+                    simd: use_simd(),
+                    col_state: vec![0.0; src + kernels::PAD],
+                    src_map,
                     header,
                 }));
                 Ok(())
@@ -290,7 +382,7 @@ impl Machine {
                     }
                     SEGM => {
                         body.seen_segment = true;
-                        match body.segment(c.payload, at, sink) {
+                        match body.segment(c.payload, at, sink, direct) {
                             Err(e) if recovery => {
                                 let _ = e;
                                 body.lose();
@@ -305,7 +397,7 @@ impl Machine {
                         }
                         let n = body.header.frame_count;
                         if let Some(from) = body.lost_from.take() {
-                            sink(Event::Lost { first_frame: from, count: n - from });
+                            lost(sink, direct, body.header.source_dofs as usize, from, n - from);
                         } else if body.next_frame < n {
                             return err(ErrorCode::FrameCount, at, format!("DONE after {} of {n} frames", body.next_frame));
                         }
@@ -336,14 +428,15 @@ impl Body {
 
     /// Validate one `SEGM` payload (chunk at absolute offset `at`) in the spec's order,
     /// then decode it, emitting its frames.
-    fn segment(&mut self, p: &[u8], at: u64, sink: &mut Sink<'_>) -> Result<(), SibError> {
+    fn segment(&mut self, p: &[u8], at: u64, sink: &mut Sink<'_>, direct: Option<&mut [f32]>) -> Result<(), SibError> {
         let plan = self.plan_segment(p, at + 8)?;
         let Some(plan) = plan else { return Ok(()) };
+        let mut direct = direct;
         if let Some(from) = self.lost_from.take() {
-            sink(Event::Lost { first_frame: from, count: plan.first_frame - from });
+            lost(sink, direct.as_deref_mut(), self.header.source_dofs as usize, from, plan.first_frame - from);
             self.next_frame = plan.first_frame;
         }
-        self.decode_segment(&plan, at, sink)
+        self.decode_segment(&plan, at, sink, direct)
     }
 
     /// Returns `None` for a segment skipped while lost (recovery mode, no anchor).
@@ -456,20 +549,20 @@ impl Body {
     }
 
     fn load_table(&mut self, table: &[u8], width: usize) {
-        let values = table.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
         if width == 1 {
             // Entries past table_len stay whatever they were: validation guarantees no
-            // index reaches them.
-            for (slot, v) in self.table8.iter_mut().zip(values) {
-                *slot = v;
+            // index reaches them (the SIMD kernels may read them for padding lanes, whose
+            // sums are never output).
+            for (slot, c) in self.table8.iter_mut().zip(table.chunks_exact(4)) {
+                *slot = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
             }
         } else {
             self.table16.clear();
-            self.table16.extend(values);
+            self.table16.extend(table.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
         }
     }
 
-    fn decode_segment(&mut self, plan: &SegmentPlan<'_>, at: u64, sink: &mut Sink<'_>) -> Result<(), SibError> {
+    fn decode_segment(&mut self, plan: &SegmentPlan<'_>, at: u64, sink: &mut Sink<'_>, direct: Option<&mut [f32]>) -> Result<(), SibError> {
         let cols = &self.header.column_order;
         if let Some(anchor) = plan.anchor {
             for (c, v) in cols.iter().zip(anchor.chunks_exact(4)) {
@@ -484,98 +577,151 @@ impl Body {
             let mut scratch = std::mem::take(&mut self.scratch);
             scratch.clear();
             scratch.extend_from_slice(&self.pose);
-            let ok = self.run_rows(plan, &mut scratch, None);
+            let ok = self.run_rows(plan, &mut scratch, Rows::Discard);
             self.scratch = scratch;
             if !ok {
                 return err(ErrorCode::Overflow, at, "a reconstructed value is not finite");
             }
         }
         let mut pose = std::mem::take(&mut self.pose);
-        let mut first = plan.first_frame;
-        let mut emit = |values: &[f32]| {
-            sink(Event::Frame { index: first, values });
-            first += 1;
-        };
-        self.run_rows(plan, &mut pose, Some(&mut emit));
+        match direct {
+            Some(out) => {
+                let m = pose.len();
+                let first = plan.first_frame as usize;
+                self.run_rows(plan, &mut pose, Rows::Into(&mut out[first * m..(first + plan.rows) * m]));
+            }
+            None => {
+                let mut first = plan.first_frame;
+                let mut emit = |values: &[f32]| {
+                    sink(Event::Frame { index: first, values });
+                    first += 1;
+                };
+                self.run_rows(plan, &mut pose, Rows::Emit(&mut emit));
+            }
+        }
         self.pose = pose;
         self.next_frame = plan.first_frame + plan.rows as u32;
         Ok(())
     }
 
-    /// The hot loop: per value one look-up (or float read) and one addition.
-    /// Returns whether every coded value is finite at the end.
-    fn run_rows(&self, plan: &SegmentPlan<'_>, pose: &mut [f32], mut emit: Option<&mut dyn FnMut(&[f32])>) -> bool {
+    /// The hot loop: per value one look-up (or float read) and one addition, one
+    /// function per coding mode. Returns whether every coded value is finite at the end.
+    fn run_rows(&mut self, plan: &SegmentPlan<'_>, pose: &mut [f32], rows: Rows<'_>) -> bool {
+        match plan.mode {
+            CodingMode::Dense => self.run_dense_rows(plan, pose, rows),
+            CodingMode::Sparse => self.run_sparse_rows(plan, pose, rows),
+        }
+    }
+
+    /// Copy `pose` into the column-order state of the SIMD kernels.
+    #[cfg(target_arch = "x86_64")]
+    fn columns_in(&mut self, pose: &[f32]) {
+        let m = self.header.coded_dofs();
+        for (&k, &v) in self.src_map.iter().zip(pose) {
+            self.col_state[k as usize] = v;
+        }
+        // Padding lanes absorb the tail of each group; start them from zero.
+        self.col_state[m..m + kernels::PAD].fill(0.0);
+    }
+
+    /// Copy the column-order state back into `pose`; whether every coded value is finite.
+    #[cfg(target_arch = "x86_64")]
+    fn columns_out(&self, pose: &mut [f32]) -> bool {
+        for (p, &k) in pose.iter_mut().zip(&self.src_map) {
+            *p = self.col_state[k as usize];
+        }
+        self.col_state[..self.header.coded_dofs()].iter().all(|v| v.is_finite())
+    }
+
+    /// Mode 0 (dense): every row holds every coded column.
+    fn run_dense_rows(&mut self, plan: &SegmentPlan<'_>, pose: &mut [f32], mut rows: Rows<'_>) -> bool {
         let h = &self.header;
         let (m, f, w) = (h.coded_dofs(), h.fdf as usize, h.index_width());
+        #[cfg(target_arch = "x86_64")]
+        if self.simd && w == 1 && m > 0 {
+            self.columns_in(pose);
+            let (table, src_map, state) = (&*self.table8, &self.src_map[..], &mut self.col_state[..]);
+            // SAFETY: `self.simd` means AVX2 and POPCNT were detected; `state` has
+            // `M + PAD >= m + PAD` values; `plan_segment` checked that `data` holds
+            // `rows` rows of `4 f + (m - f)` bytes.
+            unsafe { kernels::dense_rows(plan.data, plan.rows, (m, f), table, state, |r, s| rows.put_columns(r, s, src_map, pose)) };
+            return self.columns_out(pose);
+        }
         let cols = &h.column_order[..];
         let (float_cols, index_cols) = cols.split_at(f);
-        match plan.mode {
-            CodingMode::Dense => {
-                let row_len = 4 * f + w * (m - f);
-                if row_len == 0 {
-                    // No coded columns: every frame is the initial pose.
-                    for _ in 0..plan.rows {
-                        if let Some(e) = emit.as_mut() {
-                            e(pose);
-                        }
+        let row_len = 4 * f + w * (m - f);
+        if row_len == 0 {
+            // No coded columns: every frame is the initial pose.
+            for r in 0..plan.rows {
+                rows.put(r, pose);
+            }
+        } else {
+            for (r, row) in plan.data.chunks_exact(row_len).enumerate() {
+                let (floats, indices) = row.split_at(4 * f);
+                for (&c, v) in float_cols.iter().zip(floats.chunks_exact(4)) {
+                    add(pose, c, f32::from_le_bytes([v[0], v[1], v[2], v[3]]));
+                }
+                if w == 1 {
+                    let table = &*self.table8;
+                    for (&c, &i) in index_cols.iter().zip(indices) {
+                        add(pose, c, table[i as usize]);
                     }
                 } else {
-                    for row in plan.data.chunks_exact(row_len) {
-                        let (floats, indices) = row.split_at(4 * f);
-                        for (&c, v) in float_cols.iter().zip(floats.chunks_exact(4)) {
-                            add(pose, c, f32::from_le_bytes([v[0], v[1], v[2], v[3]]));
-                        }
-                        if w == 1 {
-                            let table = &*self.table8;
-                            for (&c, &i) in index_cols.iter().zip(indices) {
-                                add(pose, c, table[i as usize]);
-                            }
-                        } else {
-                            for (&c, i) in index_cols.iter().zip(indices.chunks_exact(2)) {
-                                add(pose, c, self.table16[u16::from_le_bytes([i[0], i[1]]) as usize]);
-                            }
-                        }
-                        if let Some(e) = emit.as_mut() {
-                            e(pose);
-                        }
+                    for (&c, i) in index_cols.iter().zip(indices.chunks_exact(2)) {
+                        add(pose, c, self.table16[u16::from_le_bytes([i[0], i[1]]) as usize]);
                     }
                 }
+                rows.put(r, pose);
             }
-            CodingMode::Sparse => {
-                let mask_len = m.div_ceil(8);
-                let mut q = 0usize;
-                let d = plan.data;
-                for _ in 0..plan.rows {
-                    let mask = &d[q..q + mask_len];
-                    q += mask_len;
-                    // Walk the set bits only: an absent value costs nothing. (Validation
-                    // has checked that the padding bits are zero, so every `j < m`, and
-                    // that the row holds exactly the values its mask announces.)
-                    for (byte, &bits) in mask.iter().enumerate() {
-                        let mut bits = bits;
-                        while bits != 0 {
-                            let j = byte * 8 + bits.trailing_zeros() as usize;
-                            bits &= bits - 1;
-                            let c = cols[j];
-                            let v = if j < f {
-                                let v = f32::from_le_bytes([d[q], d[q + 1], d[q + 2], d[q + 3]]);
-                                q += 4;
-                                v
-                            } else if w == 1 {
-                                q += 1;
-                                self.table8[d[q - 1] as usize]
-                            } else {
-                                q += 2;
-                                self.table16[u16::from_le_bytes([d[q - 2], d[q - 1]]) as usize]
-                            };
-                            add(pose, c, v);
-                        }
-                    }
-                    if let Some(e) = emit.as_mut() {
-                        e(pose);
-                    }
+        }
+        cols.iter().all(|&c| pose[c as usize].is_finite())
+    }
+
+    /// Mode 1 (sparse): each row has a mask of the coded columns it holds.
+    fn run_sparse_rows(&mut self, plan: &SegmentPlan<'_>, pose: &mut [f32], mut rows: Rows<'_>) -> bool {
+        let h = &self.header;
+        let (m, f, w) = (h.coded_dofs(), h.fdf as usize, h.index_width());
+        #[cfg(target_arch = "x86_64")]
+        if self.simd && w == 1 && f == 0 && m > 0 {
+            self.columns_in(pose);
+            let (table, src_map, state) = (&*self.table8, &self.src_map[..], &mut self.col_state[..]);
+            // SAFETY: `self.simd` means AVX2 and POPCNT were detected; `state` has
+            // `M + PAD >= m + PAD` values; `plan_segment` validated every row (mask
+            // padding bits zero, one index byte per set bit).
+            unsafe { kernels::sparse_rows(plan.data, plan.rows, m, table, state, |r, s| rows.put_columns(r, s, src_map, pose)) };
+            return self.columns_out(pose);
+        }
+        let cols = &h.column_order[..];
+        let mask_len = m.div_ceil(8);
+        let mut q = 0usize;
+        let d = plan.data;
+        for r in 0..plan.rows {
+            let mask = &d[q..q + mask_len];
+            q += mask_len;
+            // Walk the set bits only: an absent value costs nothing. (Validation
+            // has checked that the padding bits are zero, so every `j < m`, and
+            // that the row holds exactly the values its mask announces.)
+            for (byte, &bits) in mask.iter().enumerate() {
+                let mut bits = bits;
+                while bits != 0 {
+                    let j = byte * 8 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let c = cols[j];
+                    let v = if j < f {
+                        let v = f32::from_le_bytes([d[q], d[q + 1], d[q + 2], d[q + 3]]);
+                        q += 4;
+                        v
+                    } else if w == 1 {
+                        q += 1;
+                        self.table8[d[q - 1] as usize]
+                    } else {
+                        q += 2;
+                        self.table16[u16::from_le_bytes([d[q - 2], d[q - 1]]) as usize]
+                    };
+                    add(pose, c, v);
                 }
             }
+            rows.put(r, pose);
         }
         cols.iter().all(|&c| pose[c as usize].is_finite())
     }
@@ -598,7 +744,13 @@ fn add(pose: &mut [f32], c: u16, v: f32) {
 /// one integer max over the run (which vectorises) answers both questions.
 fn check_finite(bytes: &[u8], at: u64, what: &str) -> Result<f64, SibError> {
     const EXP_ALL_ONES: u32 = 0x7F80_0000;
-    let max_bits = bytes.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]) & 0x7FFF_FFFF).max().unwrap_or(0);
+    // (This form, a `try_into` word and a compare-select, vectorises; `Iterator::max`
+    // or building the word byte by byte does not.)
+    let mut max_bits = 0u32;
+    for c in bytes.chunks_exact(4) {
+        let v = u32::from_le_bytes(c.try_into().expect("4 bytes")) & 0x7FFF_FFFF;
+        max_bits = if v > max_bits { v } else { max_bits };
+    }
     if max_bits >= EXP_ALL_ONES {
         let i = bytes.chunks_exact(4).position(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]) & 0x7FFF_FFFF >= EXP_ALL_ONES).expect("max found one");
         return err(ErrorCode::NonFinite, at + 4 * i as u64, format!("{what} is not finite"));
@@ -627,13 +779,29 @@ fn check_indices(bytes: &[u8], width: usize, table_len: usize, at: u64) -> Resul
     Ok(())
 }
 
+/// Set bits of `mask`, 8 bytes per `count_ones` (without POPCNT a byte-wise count
+/// costs as much per byte as this does per word).
+fn ones(mask: &[u8]) -> usize {
+    let mut chunks = mask.chunks_exact(8);
+    let mut n: usize = chunks.by_ref().map(|c| u64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]).count_ones() as usize).sum();
+    let rest = chunks.remainder();
+    if !rest.is_empty() {
+        let mut w = [0u8; 8];
+        w[..rest.len()].copy_from_slice(rest);
+        n += u64::from_le_bytes(w).count_ones() as usize;
+    }
+    n
+}
+
 fn count_present(mask: &[u8], m: usize, f: usize) -> (usize, usize) {
-    let total: usize = mask.iter().map(|b| b.count_ones() as usize).sum();
+    let total = ones(mask);
     let floats = if f == m {
         total
+    } else if f == 0 {
+        0
     } else {
         let full = f / 8;
-        let mut c: usize = mask[..full].iter().map(|b| b.count_ones() as usize).sum();
+        let mut c = ones(&mask[..full]);
         if f % 8 != 0 {
             c += (mask[full] & ((1u8 << (f % 8)) - 1)).count_ones() as usize;
         }
@@ -671,11 +839,17 @@ impl StreamDecoder {
     }
 
     /// Offer the next bytes of the file.
-    pub fn feed(&mut self, mut data: &[u8], sink: &mut dyn FnMut(Event<'_>)) -> Result<(), SibError> {
+    pub fn feed(&mut self, data: &[u8], sink: &mut dyn FnMut(Event<'_>)) -> Result<(), SibError> {
+        self.feed_with(data, sink, None)
+    }
+
+    /// [`feed`](Self::feed), with segment rows written straight into `direct` (the
+    /// whole `n * M` output) instead of being sent to the sink as `Event::Frame`.
+    fn feed_with(&mut self, mut data: &[u8], sink: &mut dyn FnMut(Event<'_>), direct: Option<&mut [f32]>) -> Result<(), SibError> {
         if let State::Failed(e) = &self.machine.state {
             return Err(e.clone());
         }
-        let result = self.feed_inner(&mut data, sink);
+        let result = self.feed_inner(&mut data, sink, direct);
         if let Err(e) = &result {
             self.machine.state = State::Failed(e.clone());
         }
@@ -696,7 +870,7 @@ impl StreamDecoder {
         }
     }
 
-    fn feed_inner(&mut self, data: &mut &[u8], sink: &mut dyn FnMut(Event<'_>)) -> Result<(), SibError> {
+    fn feed_inner(&mut self, data: &mut &[u8], sink: &mut dyn FnMut(Event<'_>), mut direct: Option<&mut [f32]>) -> Result<(), SibError> {
         // Signature, byte by byte so a wrong file fails at once.
         while let State::Signature(matched) = self.machine.state {
             let Some((&b, rest)) = data.split_first() else { return Ok(()) };
@@ -716,7 +890,7 @@ impl StreamDecoder {
             }
             if self.pending.is_empty() {
                 // Zero-copy path: parse whole chunks straight from the caller's bytes.
-                let used = self.run_chunks(data, sink)?;
+                let used = self.run_chunks(data, sink, direct.as_deref_mut())?;
                 self.pending.extend_from_slice(&data[used..]);
                 return Ok(());
             }
@@ -726,7 +900,7 @@ impl StreamDecoder {
             let take_now = Self::bytes_needed(&pending).min(data.len());
             pending.extend_from_slice(&data[..take_now]);
             *data = &data[take_now..];
-            let used = self.run_chunks(&pending, sink)?;
+            let used = self.run_chunks(&pending, sink, direct.as_deref_mut())?;
             pending.drain(..used);
             self.pending = pending;
         }
@@ -742,7 +916,7 @@ impl StreamDecoder {
     }
 
     /// Process every complete chunk at the front of `input`; returns bytes consumed.
-    fn run_chunks(&mut self, input: &[u8], sink: &mut dyn FnMut(Event<'_>)) -> Result<usize, SibError> {
+    fn run_chunks(&mut self, input: &[u8], sink: &mut dyn FnMut(Event<'_>), mut direct: Option<&mut [f32]>) -> Result<usize, SibError> {
         let mut used = 0;
         while used < input.len() {
             if matches!(self.machine.state, State::Done) {
@@ -750,7 +924,7 @@ impl StreamDecoder {
             }
             let limits = self.machine.opts.limits;
             let Some(chunk) = split_chunk(&input[used..], self.pending_at, &limits)? else { break };
-            self.machine.on_chunk(&chunk, self.pending_at, sink)?;
+            self.machine.on_chunk(&chunk, self.pending_at, sink, direct.as_deref_mut())?;
             used += chunk.total;
             self.pending_at += chunk.total as u64;
         }
@@ -828,20 +1002,8 @@ pub fn decode_into(bytes: &[u8], out: &mut [f32], opts: DecoderOptions) -> Resul
         return Err(DecodeIntoError::OutputSize { needed, got: out.len() });
     }
     let mut dec = StreamDecoder::new(opts);
-    let mut last_row = 0usize;
-    dec.feed(bytes, &mut |ev| match ev {
-        Event::Frame { index, values } => {
-            let i = index as usize;
-            out[i * m..(i + 1) * m].copy_from_slice(values);
-            last_row = i;
-        }
-        Event::Lost { first_frame, count } => {
-            for i in first_frame as usize..(first_frame + count) as usize {
-                out.copy_within(last_row * m..(last_row + 1) * m, i * m);
-            }
-        }
-        _ => {}
-    })?;
+    // Frames go straight into `out` (no event, no pose copy per frame).
+    dec.feed_with(bytes, &mut |_| {}, Some(out))?;
     dec.finish()?;
     Ok(header)
 }
@@ -879,4 +1041,170 @@ pub fn list_chunks(bytes: &[u8], limits: &Limits) -> (Vec<ChunkInfo>, Option<Sib
         }
     }
     (out, None)
+}
+
+#[cfg(test)]
+mod kernel_tests {
+    //! The SIMD kernels against the scalar loops: the same bits, the same errors, on
+    //! valid files and on damaged ones (CRCs repaired so the damage reaches the
+    //! segment checks and the hot loop), strict and in recovery mode, whole and
+    //! streamed a byte at a time.
+    use super::*;
+    use crate::codec::{encode, EncodeOptions, Settings};
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    fn with_scalar<T>(scalar: bool, f: impl FnOnce() -> T) -> T {
+        FORCE_SCALAR.with(|c| c.set(scalar));
+        let r = f();
+        FORCE_SCALAR.with(|c| c.set(false));
+        r
+    }
+
+    type Outcome = (Result<Vec<u32>, SibError>, Option<Result<Vec<u32>, DecodeIntoError>>, Result<Vec<u32>, SibError>);
+
+    /// `decode`, `decode_into` and byte-at-a-time streaming of `bytes`.
+    fn outcome(bytes: &[u8], recovery: Recovery, streamed: bool) -> Outcome {
+        let opts = DecoderOptions { recovery, ..Default::default() };
+        let whole = decode(bytes, opts).map(|d| bits(&d.frames));
+        let into = read_header(bytes, &opts.limits).ok().map(|h| {
+            let mut out = vec![f32::NAN; h.frame_count as usize * h.source_dofs as usize];
+            decode_into(bytes, &mut out, opts).map(|_| bits(&out))
+        });
+        let stream = if streamed {
+            let mut dec = StreamDecoder::new(opts);
+            let mut frames = Vec::new();
+            let mut r = Ok(());
+            for b in bytes.chunks(1) {
+                r = dec.feed(b, &mut |ev| {
+                    if let Event::Frame { values, .. } = ev {
+                        frames.extend(bits(values));
+                    }
+                });
+                if r.is_err() {
+                    break;
+                }
+            }
+            r.and_then(|_| dec.finish()).map(|_| frames)
+        } else {
+            Ok(Vec::new())
+        };
+        (whole, into, stream)
+    }
+
+    fn check(bytes: &[u8], streamed: bool) {
+        for recovery in [Recovery::Strict, Recovery::ResumeAtAnchor] {
+            let simd = with_scalar(false, || outcome(bytes, recovery, streamed));
+            let scalar = with_scalar(true, || outcome(bytes, recovery, streamed));
+            assert_eq!(simd, scalar, "SIMD and scalar decoders differ ({recovery:?})");
+            if let (Ok(w), Some(Ok(i))) = (&simd.0, &simd.1) {
+                assert_eq!(w, i, "decode and decode_into differ ({recovery:?})");
+            }
+        }
+    }
+
+    /// Rewrite every chunk CRC so damage inside a payload passes the CRC check.
+    fn fix_crcs(bytes: &mut [u8]) {
+        let mut at = 8;
+        while at + 12 <= bytes.len() {
+            let len = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+            if at + 12 + len > bytes.len() {
+                break;
+            }
+            let crc = crc32fast::hash(&bytes[at + 4..at + 8 + len]);
+            bytes[at + 8 + len..at + 12 + len].copy_from_slice(&crc.to_le_bytes());
+            at += 12 + len;
+        }
+    }
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+    }
+
+    fn damaged(bytes: &[u8], rng: &mut Rng, n: usize) -> Vec<Vec<u8>> {
+        (0..n)
+            .map(|_| {
+                let mut b = bytes.to_vec();
+                for _ in 0..1 + rng.next() % 3 {
+                    let i = 8 + (rng.next() as usize) % (b.len() - 8);
+                    b[i] = match rng.next() % 4 {
+                        0 => b[i] ^ (1 << (rng.next() % 8)),
+                        1 => 0xFF,
+                        2 => 0x7F,
+                        _ => rng.next() as u8,
+                    };
+                }
+                fix_crcs(&mut b);
+                b
+            })
+            .collect()
+    }
+
+    #[test]
+    fn kernels_match_scalar_on_synthetic_files() {
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let mut checked = 0;
+        for _ in 0..400 {
+            let raw: Vec<u8> = (0..4096).map(|_| rng.next() as u8).collect();
+            let mut u = arbitrary::Unstructured::new(&raw);
+            let Ok(file) = super::super::synth::arbitrary_file(&mut u) else { continue };
+            let Ok(bytes) = file.write() else { continue };
+            check(&bytes, checked % 8 == 0);
+            for d in damaged(&bytes, &mut rng, 6) {
+                check(&d, false);
+            }
+            checked += 1;
+        }
+        assert!(checked > 100, "only {checked} synthetic files");
+    }
+
+    #[test]
+    fn kernels_match_scalar_on_encoded_motion() {
+        let motion = crate::demo::walk_frames(120);
+        let mut rng = Rng(42);
+        for (settings, fdf, k) in [(Settings::paper(), 0, 0.0), (Settings::improved(), 0, 0.1), (Settings::paper(), 5, 0.0), (Settings::improved(), 3, 0.1)] {
+            for nd in [7u16, 50] {
+                let sib = encode(&motion, &EncodeOptions::fixed(fdf, nd, k).with_settings(settings.clone())).expect("encodable");
+                check(&sib.bytes, nd == 50);
+                for d in damaged(&sib.bytes, &mut rng, 40) {
+                    check(&d, false);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn kernels_match_scalar_on_overflow() {
+        // Huge table entries: the dry run must find the overflow (or its absence) the same way.
+        let motion = crate::demo::walk_frames(60);
+        for k in [0.0, 0.1] {
+            let sib = encode(&motion, &EncodeOptions::fixed(0, 20, k).with_settings(if k == 0.0 { Settings::paper() } else { Settings::improved() })).unwrap();
+            let mut b = sib.bytes.clone();
+            let m = read_header(&b, &Limits::default()).unwrap().coded_dofs();
+            // The first table entries of every segment become +-3e37.
+            let mut at = 8;
+            while at + 12 <= b.len() {
+                let len = u32::from_le_bytes(b[at..at + 4].try_into().unwrap()) as usize;
+                if &b[at + 4..at + 8] == b"SEGM" {
+                    let table_len = u32::from_le_bytes(b[at + 16..at + 20].try_into().unwrap()) as usize;
+                    let anchored = b[at + 15] & 1 == 1;
+                    let t0 = at + 8 + SEGM_FIXED + if anchored { 4 * m } else { 0 };
+                    for e in 0..table_len.min(4) {
+                        b[t0 + 4 * e..t0 + 4 * e + 4].copy_from_slice(&(3.0e37f32 * if e % 2 == 0 { 1.0 } else { -1.0 }).to_le_bytes());
+                    }
+                }
+                at += 12 + len;
+            }
+            fix_crcs(&mut b);
+            check(&b, false);
+        }
+    }
 }

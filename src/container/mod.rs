@@ -30,6 +30,7 @@ pub mod decoder;
 pub mod error;
 pub mod format;
 pub mod inspect;
+mod kernels;
 pub mod limits;
 pub mod model;
 pub mod skel;
