@@ -367,6 +367,21 @@ fn every_error_code_is_produced() {
     bad_skel[skel_at + 8] = 9; // convention
     fix_crcs(&mut bad_skel);
     check(&bad_skel, ErrorCode::BadSkeleton);
+    // SIB 1.1: a predictive segment whose first rANS state is below 2^16.
+    let mut pred = sample();
+    let columns = vec![sibap::container::predictive::ColumnCoding { step_code: 128, predictor: sibap::container::predictive::Predictor::Slope, model: 7 }; 3];
+    for seg in &mut pred.segments {
+        seg.table.clear();
+        seg.body = SegmentBody::Predictive { columns: columns.clone(), floats: vec![0.5; 4], residuals: (0..12).map(|i| i % 5 - 2).collect() };
+    }
+    let pred_bytes = pred.write().unwrap();
+    let ps = first_segm(&pred_bytes);
+    // SEGM payload: 12 fixed, 3 x 3 column bytes, 4 x 4 floats, then the stream's states.
+    let state0 = ps + 8 + 12 + 9 + 16;
+    let mut bad_state = pred_bytes.clone();
+    bad_state[state0 + 2..state0 + 4].copy_from_slice(&[0, 0]);
+    fix_crcs(&mut bad_state);
+    check(&bad_state, ErrorCode::BadStream);
     expect_code_with(&good, ErrorCode::LimitExceeded, Limits { max_frames: 8, ..Limits::default() });
     seen.insert(ErrorCode::LimitExceeded);
     let missing_codes: Vec<_> = ErrorCode::ALL.iter().filter(|c| !seen.contains(c)).collect();
@@ -481,7 +496,8 @@ proptest! {
 fn mode_names_are_stable() {
     assert_eq!(CodingMode::from_code(0), Some(CodingMode::Dense));
     assert_eq!(CodingMode::from_code(1), Some(CodingMode::Sparse));
-    assert_eq!(CodingMode::from_code(2), None);
+    assert_eq!(CodingMode::from_code(2), Some(CodingMode::Predictive));
+    assert_eq!(CodingMode::from_code(3), None);
     assert_eq!(ErrorCode::from_name("BAD_CRC"), Some(ErrorCode::BadCrc));
     for c in ErrorCode::ALL {
         assert_eq!(ErrorCode::from_name(c.name()), Some(c));
