@@ -63,7 +63,7 @@ printf '%-34s %8d %8s %14d %12d\n' "memcpy of the decoded size" "$frames" "-" "$
 
 echo
 echo "baseline / SIB instructions per frame (target: >= 20):"
-for v in sib-indexed sib-sparse-paper sib-sparse-improved; do
+for v in sib-indexed sib-sparse-paper sib-sparse-improved sib-predictive; do
     s=${per_frame[$v.sib]:-}
     b=${per_frame[baseline@$v.mbap]:-}
     if [ -n "$s" ] && [ -n "$b" ]; then

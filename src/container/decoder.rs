@@ -16,7 +16,7 @@ use super::error::{err, ErrorCode, SibError};
 use super::format::*;
 use super::kernels;
 use super::limits::Limits;
-use super::predictive::{apply_row, decode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
+use super::predictive::{decode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
 use super::skel::parse_skel;
 use crate::motion::{FrameRate, Skeleton};
 
@@ -208,8 +208,9 @@ struct SegmentPlan<'p> {
 
 /// What a predictive segment (mode 2) needs beyond the common plan.
 struct PredictivePlan {
-    columns: Vec<ColumnCoding>,
-    steps: Vec<f32>,
+    /// Per predictor (0 previous, 1 half slope, 2 slope), its columns as
+    /// `(source DOF, step, predicted column j)`: a row runs three branch-free loops.
+    groups: [Vec<(u16, f32, usize)>; 3],
     /// Some column predicts with a slope, so values may grow quadratically over rows.
     slopes: bool,
 }
@@ -616,7 +617,11 @@ impl Body {
         let max_q = self.residuals.iter().fold(0u32, |a, &q| a.max(q.unsigned_abs())) as f64;
         max_abs = max_abs.max(max_q * max_step);
         let slopes = columns.iter().any(|c| c.predictor != Predictor::Previous);
-        Ok((PredictivePlan { columns, steps, slopes }, max_abs))
+        let mut groups: [Vec<(u16, f32, usize)>; 3] = Default::default();
+        for (j, (col, &step)) in columns.iter().zip(&steps).enumerate() {
+            groups[col.predictor as usize].push((h.column_order[f + j], step, j));
+        }
+        Ok((PredictivePlan { groups, slopes }, max_abs))
     }
 
     fn load_table(&mut self, table: &[u8], width: usize) {
@@ -710,16 +715,31 @@ impl Body {
         self.prev.clear();
         self.prev.extend(coded_cols.iter().map(|&k| pose[k as usize]));
         let floats = &plan.data[..4 * plan.rows * f];
+        let [previous, half, slope] = &pp.groups;
+        let prev = &mut self.prev[..];
         for r in 0..plan.rows {
             for (&k, v) in float_cols.iter().zip(floats[4 * r * f..].chunks_exact(4)) {
                 add(pose, k, f32::from_le_bytes([v[0], v[1], v[2], v[3]]));
             }
-            apply_row(pose, coded_cols, &pp.columns, &pp.steps, &mut self.prev, &self.residuals[r * c..(r + 1) * c]);
+            // Columns are independent, so any order gives the spec's result (5.3.2).
+            let q = &self.residuals[r * c..(r + 1) * c];
+            for &(k, step, j) in previous {
+                add(pose, k, q[j] as f32 * step);
+            }
+            for &(k, step, j) in half {
+                let p1 = get(pose, k);
+                set(pose, k, Predictor::HalfSlope.predict(p1, prev[j]) + q[j] as f32 * step);
+                prev[j] = p1;
+            }
+            for &(k, step, j) in slope {
+                let p1 = get(pose, k);
+                set(pose, k, Predictor::Slope.predict(p1, prev[j]) + q[j] as f32 * step);
+                prev[j] = p1;
+            }
             rows.put(r, pose);
         }
         h.column_order.iter().all(|&k| pose[k as usize].is_finite())
     }
-
 
     /// Copy `pose` into the column-order state of the SIMD kernels.
     #[cfg(target_arch = "x86_64")]
@@ -833,6 +853,22 @@ impl Body {
         }
         cols.iter().all(|&c| pose[c as usize].is_finite())
     }
+}
+
+/// `pose[c]`, for a `c` from the validated column order (see [`add`]).
+#[inline(always)]
+fn get(pose: &[f32], c: u16) -> f32 {
+    debug_assert!((c as usize) < pose.len());
+    // SAFETY: as in `add`: every column_order entry is < source_dofs = pose.len().
+    unsafe { *pose.get_unchecked(c as usize) }
+}
+
+/// `pose[c] = v`, for a `c` from the validated column order (see [`add`]).
+#[inline(always)]
+fn set(pose: &mut [f32], c: u16, v: f32) {
+    debug_assert!((c as usize) < pose.len());
+    // SAFETY: as in `add`.
+    unsafe { *pose.get_unchecked_mut(c as usize) = v }
 }
 
 /// `pose[c] += v`. `c` comes from a validated `column_order` (every entry `< M`,

@@ -22,7 +22,8 @@ pub const PROB_BITS: u32 = 15;
 const PROB_SCALE: u32 = 1 << PROB_BITS;
 /// Lower bound of a normalised rANS state (`2^16`); states live in `[2^16, 2^32)`.
 pub const STATE_LOW: u32 = 1 << 16;
-/// Interleaved rANS states: coded column `c` (counted from `F`) uses state `c % 4`.
+/// Interleaved rANS states: the `i`-th predicted column with a nonzero model (counted
+/// from 0 in column order) uses state `i % 4`.
 pub const STATES: usize = 4;
 /// Bytes of the initial states at the start of a non-empty stream.
 pub const STREAM_HEAD: usize = 4 * STATES;
@@ -226,51 +227,112 @@ fn escape_bits(s: usize) -> u32 {
     4 + (s as u32 - 31) / 2
 }
 
-/// Reads a predictive segment's stream: initial states, then 16-bit words.
+/// For every model, the symbol holding slot `k << 8` (`k = 0..128`): where the search
+/// for a slot's symbol starts, so it takes 0-1 steps instead of up to 70.
+static SEARCH_START: [[u8; 128]; MODEL_COUNT - 1] = build_search_start();
+
+const fn build_search_start() -> [[u8; 128]; MODEL_COUNT - 1] {
+    let mut out = [[0u8; 128]; MODEL_COUNT - 1];
+    let mut id = 0;
+    while id < MODEL_COUNT - 1 {
+        let mut k = 0;
+        let mut s = 0;
+        while k < 128 {
+            while MODELS[id][s + 1] as usize <= k << 8 {
+                s += 1;
+            }
+            out[id][k] = s as u8;
+            k += 1;
+        }
+        id += 1;
+    }
+    out
+}
+
+/// The residual of each direct symbol `0..=30` (spec 5.3.4): 0, -1, 1, -2, 2, ...
+const DIRECT_RESIDUAL: [i32; 31] = {
+    let mut t = [0i32; 31];
+    let mut s = 1;
+    while s < 31 {
+        let a = (s as i32 + 1) / 2;
+        t[s] = if s % 2 == 1 { -a } else { a };
+        s += 1;
+    }
+    t
+};
+
+/// A predicted column with a nonzero model, as the stream decoder walks it.
+struct Coded<'m> {
+    j: usize,
+    cum: &'m [u16; SYMBOLS + 1],
+    start: &'m [u8; 128],
+}
+
+/// Reads a predictive segment's stream: four states, then 16-bit words.
 struct StreamReader<'a> {
     words: &'a [u8],
     pos: usize,
-    x: [u32; STATES],
+    /// Set when a word was needed after the last one (spec R-PRED-7); decoding goes on
+    /// with zeros so the hot loop has no early exit, and the caller reports it.
+    short: bool,
 }
 
 impl StreamReader<'_> {
+    /// `x < 2^16`: shift in the next word. Branch-free on the common path; the
+    /// stream's end is a predictable branch.
     #[inline(always)]
-    fn renorm(&mut self, st: usize) -> bool {
-        let x = self.x[st];
-        if x < STATE_LOW {
-            let Some(w) = self.words.get(self.pos..self.pos + 2) else { return false };
-            self.pos += 2;
-            self.x[st] = (x << 16) | u16::from_le_bytes([w[0], w[1]]) as u32;
+    fn renorm(&mut self, x: u32) -> u32 {
+        let need = x < STATE_LOW;
+        let w = match self.words.get(self.pos..self.pos + 2) {
+            Some(b) => u16::from_le_bytes([b[0], b[1]]) as u32,
+            None => {
+                self.short |= need;
+                0
+            }
+        };
+        self.pos += 2 * need as usize;
+        if need {
+            (x << 16) | w
+        } else {
+            x
         }
-        true
     }
     #[inline(always)]
-    fn symbol(&mut self, st: usize, cum: &[u16; SYMBOLS + 1]) -> Option<usize> {
-        let x = self.x[st];
-        let slot = (x & (PROB_SCALE - 1)) as u16;
-        // Models put most of their weight on the first symbols, so a forward scan
-        // usually stops after one or two comparisons; it never passes SYMBOLS.
-        let mut s = 0;
-        while cum[s + 1] <= slot {
+    fn symbol(&mut self, x: &mut u32, cum: &[u16; SYMBOLS + 1], start: &[u8; 128]) -> usize {
+        let slot = *x & (PROB_SCALE - 1);
+        let mut s = start[(slot >> 8) as usize] as usize;
+        // cum[SYMBOLS] = 2^15 > slot ends the scan before the table does.
+        while cum[s + 1] as u32 <= slot {
             s += 1;
         }
-        let f = (cum[s + 1] - cum[s]) as u32;
-        self.x[st] = f * (x >> PROB_BITS) + slot as u32 - cum[s] as u32;
-        self.renorm(st).then_some(s)
+        let (lo, f) = (cum[s] as u32, (cum[s + 1] - cum[s]) as u32);
+        *x = self.renorm(f * (*x >> PROB_BITS) + slot - lo);
+        s
     }
     #[inline(always)]
-    fn uniform(&mut self, st: usize, bits: u32) -> Option<u32> {
-        let x = self.x[st];
-        self.x[st] = x >> bits;
-        let v = x & ((1 << bits) - 1);
-        self.renorm(st).then_some(v)
+    fn uniform(&mut self, x: &mut u32, bits: u32) -> u32 {
+        let v = *x & ((1 << bits) - 1);
+        *x = self.renorm(*x >> bits);
+        v
     }
-    fn raw(&mut self, st: usize, bits: u32) -> Option<u32> {
-        if bits <= 16 {
-            self.uniform(st, bits)
+    /// One residual of a column: its symbol, and the raw bits of an escape.
+    #[inline(always)]
+    fn residual(&mut self, x: &mut u32, col: &Coded) -> i32 {
+        let s = self.symbol(x, col.cum, col.start);
+        if s <= 30 {
+            DIRECT_RESIDUAL[s]
         } else {
-            let low = self.uniform(st, 16)?;
-            Some(low | self.uniform(st, bits - 16)? << 16)
+            let raw = self.raw(x, escape_bits(s));
+            residual_of(s, raw)
+        }
+    }
+    #[inline(never)]
+    fn raw(&mut self, x: &mut u32, bits: u32) -> u32 {
+        if bits <= 16 {
+            self.uniform(x, bits)
+        } else {
+            let low = self.uniform(x, 16);
+            low | self.uniform(x, bits - 16) << 16
         }
     }
 }
@@ -301,34 +363,39 @@ pub fn decode_residuals(columns: &[ColumnCoding], rows: usize, stream: &[u8], at
     }
     let words = &stream[STREAM_HEAD..];
     let words_at = at + STREAM_HEAD as u64;
-    let mut rd = StreamReader { words, pos: 0, x };
-    let plan: Vec<(usize, Option<&[u16; SYMBOLS + 1]>)> =
-        columns.iter().enumerate().map(|(j, col)| (j % STATES, (col.model != 0).then(|| &MODELS[col.model as usize - 1]))).collect();
-    // Growing the output only as rows decode keeps allocation in step with the bytes
-    // read when a hostile segment claims many rows.
-    out.reserve(c.min(1 << 16) * rows.min(1024));
-    let short = || err(ErrorCode::BadStream, words_at + words.len() as u64, "rANS stream ends before the last residual");
-    for _ in 0..rows {
-        for &(st, cum) in &plan {
-            let q = match cum {
-                None => 0,
-                Some(cum) => {
-                    let Some(s) = rd.symbol(st, cum) else { return short() };
-                    if s <= 30 {
-                        residual_of(s, 0)
-                    } else {
-                        let Some(raw) = rd.raw(st, escape_bits(s)) else { return short() };
-                        residual_of(s, raw)
-                    }
-                }
-            };
-            out.push(q);
+    let mut rd = StreamReader { words, pos: 0, short: false };
+    // Only the columns that code something (the others stay 0); the i-th of them uses
+    // state i % 4, so groups of four run four independent chains held in registers.
+    let plan: Vec<Coded> = columns
+        .iter()
+        .enumerate()
+        .filter(|(_, col)| col.model != 0)
+        .map(|(j, col)| Coded { j, cum: &MODELS[col.model as usize - 1], start: &SEARCH_START[col.model as usize - 1] })
+        .collect();
+    let [mut x0, mut x1, mut x2, mut x3] = x;
+    for r in 0..rows {
+        // Grown a row at a time: allocation keeps step with the rows decoded.
+        out.resize((r + 1) * c, 0);
+        let row = &mut out[r * c..];
+        let mut groups = plan.chunks_exact(STATES);
+        for g in &mut groups {
+            row[g[0].j] = rd.residual(&mut x0, &g[0]);
+            row[g[1].j] = rd.residual(&mut x1, &g[1]);
+            row[g[2].j] = rd.residual(&mut x2, &g[2]);
+            row[g[3].j] = rd.residual(&mut x3, &g[3]);
+        }
+        for (col, xs) in groups.remainder().iter().zip([&mut x0, &mut x1, &mut x2]) {
+            row[col.j] = rd.residual(xs, col);
+        }
+        if rd.short {
+            return err(ErrorCode::BadStream, words_at + words.len() as u64, "rANS stream ends before the last residual");
         }
     }
+    let x = [x0, x1, x2, x3];
     if rd.pos != words.len() {
         return err(ErrorCode::BadStream, words_at + rd.pos as u64, format!("{} bytes of rANS stream left after the last residual", words.len() - rd.pos));
     }
-    for (i, &s) in rd.x.iter().enumerate() {
+    for (i, &s) in x.iter().enumerate() {
         if s != STATE_LOW {
             return err(
                 ErrorCode::BadStream,
@@ -386,13 +453,18 @@ pub fn encode_residuals(columns: &[ColumnCoding], rows: usize, residuals: &[i32]
         put(x, words, 1u64 << (32 - bits));
         *x = (*x << bits) | v;
     };
+    // State of each column: its rank among the columns with a model, mod 4.
+    let mut state_of = vec![0usize; c];
+    for (rank, j) in (0..c).filter(|&j| columns[j].model != 0).enumerate() {
+        state_of[j] = rank % STATES;
+    }
     for i in (0..rows * c).rev() {
         let j = i % c;
         let col = columns[j];
         if col.model == 0 {
             continue;
         }
-        let st = &mut x[j % STATES];
+        let st = &mut x[state_of[j]];
         let (s, bits, raw) = symbol_of(residuals[i]);
         // Raw bits were decoded after the symbol, so they are encoded before it; the
         // high part of a long raw value was decoded last, so it is encoded first.
@@ -479,6 +551,14 @@ mod tests {
         assert_eq!(step_of_code(0), 2f32.powi(-16));
         assert_eq!(code_of_step(1.0), 128);
         assert_eq!(code_of_step(step_of_code(77) as f64), 77);
+    }
+
+    #[test]
+    fn direct_residual_table_matches_the_alphabet() {
+        for (s, &q) in DIRECT_RESIDUAL.iter().enumerate() {
+            assert_eq!(q, residual_of(s, 0));
+            assert_eq!(symbol_of(q), (s, 0, 0));
+        }
     }
 
     #[test]
