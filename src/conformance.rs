@@ -26,10 +26,10 @@ use crate::container::ErrorCode;
 
 /// Bumped whenever a vector is added, changed or removed (with a note in
 /// `conformance/CHANGES.md`).
-pub const SUITE_VERSION: u32 = 1;
+pub const SUITE_VERSION: u32 = 2;
 
 /// The spec version the suite tests.
-pub const SPEC_VERSION: &str = "SIB 1.0";
+pub const SPEC_VERSION: &str = "SIB 1.1";
 
 // ---------------------------------------------------------------------------------
 // Vectors
@@ -146,7 +146,7 @@ pub const REQUIREMENTS: &[(&str, &str)] = &[
     ("R-HEAD-13", "HEAD payload length is 24 + ceil(M/8) + 2m + 4M"),
     ("R-SEG-1", "first_frame = 1 + s*n_d (and < n), else SEGMENT_ORDER"),
     ("R-SEG-2", "row_count = min(n_d, n - first_frame), else BAD_ROW_COUNT"),
-    ("R-SEG-3", "mode is 0 (dense) or 1 (sparse), else UNKNOWN_CODING_MODE"),
+    ("R-SEG-3", "mode is 0 (dense), 1 (sparse) or 2 (predictive, SIB 1.1), else UNKNOWN_CODING_MODE"),
     ("R-SEG-4", "flags bits 1-7 are 0"),
     ("R-SEG-5", "table_len <= 2^b, else BAD_TABLE_LEN"),
     ("R-SEG-6", "anchor values are finite"),
@@ -156,6 +156,14 @@ pub const REQUIREMENTS: &[(&str, &str)] = &[
     ("R-SEG-10", "dense payload length exactly matches its fields"),
     ("R-SEG-11", "sparse row mask padding bits are 0"),
     ("R-SEG-12", "sparse rows end exactly at the payload end"),
+    ("R-PRED-1", "mode 2: table_len is 0, else BAD_TABLE_LEN"),
+    ("R-PRED-2", "mode 2: the payload holds at least 12 + 4m*a + 3c + 4rF bytes (BAD_LENGTH), checked with the fixed fields"),
+    ("R-PRED-3", "mode 2: predictor <= 2 and model <= 240, else BAD_FIELD at that byte; columns in order, predictor before model"),
+    ("R-PRED-4", "mode 2: the stream is empty when every model is 0, else 16 + an even number of bytes (BAD_LENGTH)"),
+    ("R-PRED-5", "mode 2: P2 = P1 at a segment's first row; predictions and p + q*s are single binary32 operations in the stated order"),
+    ("R-PRED-6", "mode 2: every initial rANS state is >= 2^16, else BAD_STREAM at that state"),
+    ("R-PRED-7", "mode 2: a word needed after the last one fails with BAD_STREAM at the payload end"),
+    ("R-PRED-8", "mode 2: every word is read (else BAD_STREAM at the first unread one) and every state ends at 2^16 (else at its initial field)"),
     ("R-DEC-1", "bit-exact binary32 additions, round to nearest even; dropped is no addition"),
     ("R-DEC-2", "a non-finite reconstructed value fails with OVERFLOW; no frame of that segment is output"),
     ("R-STREAM-1", "a segment's frames are output as soon as its chunk is checked"),
@@ -282,13 +290,53 @@ struct Seg {
     table_len: u32,
     anchor: Option<Vec<f32>>,
     table: Vec<f32>,
-    /// `rows` rows of `m` cells, coded-column order.
+    /// `rows` rows of `m` cells, coded-column order (modes 0 and 1).
     cells: Vec<Vec<Cell>>,
+    /// Mode 2: the predictive body (then `cells` is empty and `table` too).
+    pred: Option<Pred>,
+}
+
+/// The body of a predictive segment (spec 5.3), as the generator writes it.
+#[derive(Clone, Debug)]
+struct Pred {
+    /// Per predicted column `j = F..m`: `[step_code, predictor, model]`, written as given.
+    cols: Vec<[u8; 3]>,
+    /// `r * F` float differences, row by row.
+    floats: Vec<f32>,
+    /// `r * (m - F)` residuals, row by row (0 in columns of model 0).
+    q: Vec<i32>,
+    /// The stream as written when it is not the generator's encoding of `q`
+    /// (invalid vectors).
+    stream: Option<Vec<u8>>,
+}
+
+impl Pred {
+    fn stream(&self, rows: usize) -> Vec<u8> {
+        self.stream.clone().unwrap_or_else(|| rans::encode(&self.cols, rows, &self.q))
+    }
 }
 
 impl Seg {
     fn new(first: u32, mode: u8, anchor: Option<Vec<f32>>, table: Vec<f32>, cells: Vec<Vec<Cell>>) -> Seg {
-        Seg { first, rows: cells.len() as u16, mode, flags: anchor.is_some() as u8, table_len: table.len() as u32, anchor, table, cells }
+        Seg { first, rows: cells.len() as u16, mode, flags: anchor.is_some() as u8, table_len: table.len() as u32, anchor, table, cells, pred: None }
+    }
+    /// A predictive (mode 2) segment of `rows` rows.
+    fn predictive(first: u32, rows: u16, anchor: Option<Vec<f32>>, pred: Pred) -> Seg {
+        Seg { first, rows, mode: 2, flags: anchor.is_some() as u8, table_len: 0, anchor, table: vec![], cells: vec![], pred: Some(pred) }
+    }
+    fn pred(&self) -> &Pred {
+        self.pred.as_ref().expect("a predictive segment")
+    }
+    fn pred_mut(&mut self) -> &mut Pred {
+        self.pred.as_mut().expect("a predictive segment")
+    }
+    /// Mode 2: offset of the float block inside the payload.
+    fn floats_at(&self) -> usize {
+        self.data_at() + 3 * self.pred().cols.len()
+    }
+    /// Mode 2: offset of the stream inside the payload (its first state).
+    fn stream_at(&self) -> usize {
+        self.floats_at() + 4 * self.pred().floats.len()
     }
     /// Offset of the rows inside the payload.
     fn data_at(&self) -> usize {
@@ -307,6 +355,16 @@ impl Seg {
         p.extend_from_slice(&self.table_len.to_le_bytes());
         for v in self.anchor.iter().flatten().chain(&self.table) {
             p.extend_from_slice(&v.to_le_bytes());
+        }
+        if let Some(pr) = &self.pred {
+            for c in &pr.cols {
+                p.extend_from_slice(c);
+            }
+            for v in &pr.floats {
+                p.extend_from_slice(&v.to_le_bytes());
+            }
+            p.extend_from_slice(&pr.stream(self.rows as usize));
+            return p;
         }
         let put = |p: &mut Vec<u8>, c: &Cell| match *c {
             Cell::F(v) => p.extend_from_slice(&v.to_le_bytes()),
@@ -418,30 +476,72 @@ impl Clip {
         File { signature: SIGNATURE.to_vec(), chunks, trailing: Vec::new() }
     }
 
-    /// Spec 7.1, literally: the expected output, or the index of the first segment
-    /// whose pose is not finite after its last row.
+    /// Spec 7.1 (and 5.3.2 for predictive segments), literally: the expected output,
+    /// or the index of the first segment whose pose is not finite after its last row.
     fn frames(&self) -> Result<Vec<f32>, usize> {
+        self.frames_as(Decoder::Conforming)
+    }
+
+    /// The output of a conforming decoder, or of one of the [`Decoder`] mistakes
+    /// (so a vector can assert that it tells them apart).
+    fn frames_as(&self, dec: Decoder) -> Result<Vec<f32>, usize> {
         let h = &self.head;
         let mut pose = h.pose.clone();
         let mut out = pose.clone();
+        // The pose before the previous row, for the decoder that carries P2 over.
+        let mut before_prev = pose.clone();
         for (s, seg) in self.segs.iter().enumerate() {
             if let Some(a) = &seg.anchor {
                 for (j, &c) in h.order.iter().enumerate() {
                     pose[c as usize] = a[j];
                 }
+                before_prev = pose.clone();
             }
             let mut frames = Vec::new();
-            for row in &seg.cells {
-                for (j, cell) in row.iter().enumerate() {
-                    let v = match *cell {
-                        Cell::Drop => continue,
-                        Cell::F(v) => v,
-                        Cell::I(i) => seg.table[i as usize],
-                    };
-                    let c = h.order[j] as usize;
-                    pose[c] += v;
+            if let Some(pr) = &seg.pred {
+                let f = h.fdf as usize;
+                let c = h.m() - f;
+                let q = rans::decode(&pr.cols, seg.rows as usize, &pr.stream(seg.rows as usize)).expect("a predictive segment of a valid clip decodes");
+                assert_eq!(q, pr.q, "the generator's rANS coder round-trips");
+                // P2 := P1 at the segment's first row (spec 5.3.2).
+                let mut p2: Vec<f32> =
+                    h.order[f..].iter().map(|&k| if dec == Decoder::CarriesP2 { before_prev[k as usize] } else { pose[k as usize] }).collect();
+                for r in 0..seg.rows as usize {
+                    before_prev = pose.clone();
+                    for j in 0..f {
+                        pose[h.order[j] as usize] += pr.floats[r * f + j];
+                    }
+                    for j in 0..c {
+                        let k = h.order[f + j] as usize;
+                        let [code, predictor, _] = pr.cols[j];
+                        let (p1, s) = (pose[k], rans::step(code));
+                        let p = match (predictor, dec) {
+                            (0, _) => p1,
+                            (1, _) => p1 + (p1 - p2[j]) * 0.5,
+                            (2, Decoder::Reassociates) => (p1 + p1) - p2[j],
+                            (2, _) => p1 + (p1 - p2[j]),
+                            _ => unreachable!("predictor {predictor} in a valid clip"),
+                        };
+                        p2[j] = p1;
+                        let qf = pr.q[r * c + j] as f32;
+                        pose[k] = if dec == Decoder::Fused { qf.mul_add(s, p) } else { p + qf * s };
+                    }
+                    frames.extend_from_slice(&pose);
                 }
-                frames.extend_from_slice(&pose);
+            } else {
+                for row in &seg.cells {
+                    before_prev = pose.clone();
+                    for (j, cell) in row.iter().enumerate() {
+                        let v = match *cell {
+                            Cell::Drop => continue,
+                            Cell::F(v) => v,
+                            Cell::I(i) => seg.table[i as usize],
+                        };
+                        let c = h.order[j] as usize;
+                        pose[c] += v;
+                    }
+                    frames.extend_from_slice(&pose);
+                }
             }
             if h.order.iter().any(|&c| !pose[c as usize].is_finite()) {
                 return Err(s);
@@ -460,6 +560,19 @@ impl Clip {
         let last = &frames[frames.len() - m..];
         self.head.order.iter().map(|&k| last[k as usize]).collect()
     }
+}
+
+/// A decoder [`Clip::frames_as`] imitates: the conforming one, or one that makes a
+/// mistake a mode-2 vector is built to catch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Decoder {
+    Conforming,
+    /// Computes `p + q * s` with a fused multiply-add (R-PRED-5 forbids it).
+    Fused,
+    /// Computes the slope prediction as `(P1 + P1) - P2` (not in the order given).
+    Reassociates,
+    /// Keeps `P2` from the previous segment instead of `P2 = P1` at a segment's first row.
+    CarriesP2,
 }
 
 /// How [`gen_segments`] fills a segment.
@@ -527,6 +640,112 @@ fn gen_segments(head: &Head, seed: u64, plan: impl Fn(usize) -> Plan) -> Vec<Seg
     clip.segs
 }
 
+/// How [`pred_segment`] fills a predictive segment.
+#[derive(Clone)]
+struct PredPlan {
+    anchor: bool,
+    /// `[step_code, predictor, model]` per predicted column.
+    cols: Vec<[u8; 3]>,
+}
+
+/// Residuals of a predictive segment: `(rng, row, predicted column) -> q`.
+type QOf<'a> = &'a mut dyn FnMut(&mut Rng, usize, usize) -> i32;
+
+/// Predictive segment `s` of `clip` (whose segments before `s` are final): random
+/// float differences, residuals from `q_of` (0 in columns of model 0) and, when
+/// planned, an anchor equal to the pose a decoder holds there.
+fn pred_segment(clip: &Clip, s: usize, rng: &mut Rng, plan: &PredPlan, q_of: QOf<'_>) -> Seg {
+    let h = &clip.head;
+    let first = 1 + s as u32 * h.nd as u32;
+    let rows = (h.nd as u32).min(h.n - first) as usize;
+    let f = h.fdf as usize;
+    assert_eq!(plan.cols.len(), h.m() - f, "one column coding per predicted column");
+    let floats = (0..rows * f).map(|_| rng.step(2)).collect();
+    let mut q = Vec::with_capacity(rows * plan.cols.len());
+    for r in 0..rows {
+        for (j, col) in plan.cols.iter().enumerate() {
+            let v = q_of(rng, r, j);
+            q.push(if col[2] == 0 { 0 } else { v });
+        }
+    }
+    let anchor = plan.anchor.then(|| clip.pose_before(s));
+    Seg::predictive(first, rows as u16, anchor, Pred { cols: plan.cols.clone(), floats, q, stream: None })
+}
+
+/// A residual as a smooth motion's quantizer gives them: mostly 0 and +-1, some
+/// direct values up to 15, a few short escapes.
+fn small_q(rng: &mut Rng) -> i32 {
+    let mag = match rng.below(100) {
+        0..=44 => 0,
+        45..=79 => 1 + rng.below(3),
+        80..=94 => 4 + rng.below(12),
+        _ => 16 + rng.below(300),
+    } as i32;
+    if rng.chance(50) {
+        -mag
+    } else {
+        mag
+    }
+}
+
+/// Models the generated predictive segments cycle through (0: no residuals).
+const MODEL_PICKS: [u8; 9] = [1, 0, 17, 120, 240, 64, 0, 200, 33];
+
+/// Column codings for segment `s`: every predictor, several models (0 among them),
+/// steps from about 0.04 to 2.4.
+fn pred_cols(c: usize, s: usize) -> Vec<[u8; 3]> {
+    (0..c).map(|j| [(90 + 7 * j + 3 * s) as u8, ((j + s) % 3) as u8, MODEL_PICKS[(j + 2 * s) % MODEL_PICKS.len()]]).collect()
+}
+
+/// Segments for `head`: predictive (residuals [`small_q`]) where `plan(s)` is
+/// `Some`, else `table[s]` (from [`gen_segments`], unanchored).
+fn gen_pred(head: &Head, seed: u64, table: &[Seg], plan: impl Fn(usize) -> Option<PredPlan>) -> Vec<Seg> {
+    let mut rng = Rng::new(seed);
+    let mut clip = Clip { head: head.clone(), skel: None, segs: Vec::new() };
+    for s in 0..head.segment_count() {
+        let seg = match plan(s) {
+            Some(p) => pred_segment(&clip, s, &mut rng, &p, &mut |rng, _, _| small_q(rng)),
+            None => table[s].clone(),
+        };
+        clip.segs.push(seg);
+    }
+    clip.segs
+}
+
+/// A header for predictive files: version 1.1 (spec 11 SHOULD), b = 8.
+fn pred_head(n: u32, src: u16, order: Vec<u16>, fdf: u16, nd: u16, seed: u64) -> Head {
+    let mut h = Head::new(0, 8, n, src, order, fdf, nd, pose(src as usize, seed));
+    h.minor = 1;
+    h
+}
+
+/// The base predictive clip: 25 frames, M = 8 with DOF 4 uncoded, m = 7 in a
+/// shuffled column order, F = 0, n_d = 8: three predictive segments of 8 rows whose
+/// 7 columns use all three predictors, models 0, 1, 17, 64, 120, 200, 240, 33 and all
+/// four rANS states.
+fn base_pred() -> Clip {
+    let head = pred_head(25, 8, vec![3, 0, 5, 1, 7, 2, 6], 0, 8, 0x9E);
+    let segs = gen_pred(&head, 50, &[], |s| Some(PredPlan { anchor: false, cols: pred_cols(7, s) }));
+    Clip { head, skel: None, segs }
+}
+
+/// A predictive clip with float columns: 17 frames, M = m = 7, F = 2, n_d = 8, the
+/// second segment anchored.
+fn base_pred_fdf() -> Clip {
+    let head = pred_head(17, 7, vec![6, 1, 4, 0, 2, 5, 3], 2, 8, 0x9F);
+    let segs = gen_pred(&head, 51, &[], |s| Some(PredPlan { anchor: s == 1, cols: pred_cols(5, s + 1) }));
+    Clip { head, skel: None, segs }
+}
+
+/// Three predicted columns, the third of model 0: rANS state 2 is never touched and
+/// state 3 belongs to no column. 9 frames, one segment of 8 rows.
+fn pred_three_columns() -> Clip {
+    let head = pred_head(9, 3, vec![0, 1, 2], 0, 8, 0xA0);
+    let cols = vec![[100, 2, 17], [110, 1, 100], [120, 0, 0]];
+    let segs = gen_pred(&head, 52, &[], |_| Some(PredPlan { anchor: false, cols: cols.clone() }));
+    Clip { head, skel: None, segs }
+}
+
 fn dense(table_len: usize) -> Plan {
     Plan { sparse: false, anchor: false, table_len, drop: 0 }
 }
@@ -543,6 +762,249 @@ fn pose(src: usize, seed: u64) -> Vec<f32> {
 
 fn head_basic(n: u32, src: u16, fdf: u16, nd: u16, bits: u8) -> Head {
     Head::new(0, bits, n, src, (0..src).collect(), fdf, nd, pose(src as usize, n as u64 * 31 + src as u64))
+}
+
+// ---------------------------------------------------------------------------------
+// Mode 2 (spec 5.3), stated once more: steps, the model family, the residual
+// alphabet and the interleaved rANS coder, written from the spec's text and not
+// from `container::predictive`, so that the predictive vectors are a third
+// statement of the format next to the two readers.
+
+mod rans {
+    use std::sync::OnceLock;
+
+    /// `MANT[i]` of spec 5.3.1, as bit patterns.
+    const MANT: [u32; 8] = [0x3F80_0000, 0x3F8B_95C2, 0x3F98_37F0, 0x3FA5_FED7, 0x3FB5_04F3, 0x3FC5_672A, 0x3FD7_44FD, 0x3FEA_C0C7];
+    const DECAY: [u64; 15] = [16, 40, 64, 88, 112, 136, 160, 184, 204, 220, 232, 241, 247, 252, 255];
+    /// The CRC-32 of the 240 `cum` tables that spec 5.3.3 publishes.
+    pub const MODELS_CHECK: u32 = 0xB9AB_E1DE;
+    const SCALE: u64 = 1 << 15;
+    const LOW: u64 = 1 << 16;
+
+    /// `step(k) = MANT[k & 7] * 2^((k >> 3) - 16)` (spec 5.3.1).
+    pub fn step(code: u8) -> f32 {
+        f32::from_bits(MANT[(code & 7) as usize]) * ((code >> 3) as f64 - 16.0).exp2() as f32
+    }
+
+    /// One model: 71 frequencies and their 72 cumulative sums.
+    pub struct Model {
+        pub f: [u64; 71],
+        pub cum: [u64; 72],
+    }
+
+    /// Model `1 + 16t + z`, the pseudo-code of spec 5.3.3 line by line.
+    fn build(t: usize, z: u32) -> Model {
+        let (mut dir, mut cls) = ([0u64; 16], [0u64; 24]);
+        let (mut g, mut k) = (1u64 << 24, 1u64);
+        while g > 0 && k < 1 << 24 {
+            if k <= 15 {
+                dir[k as usize] = g;
+            } else {
+                cls[k.ilog2() as usize] += g;
+            }
+            g = g * DECAY[t] / 256;
+            k += 1;
+        }
+        let mut w = [0u64; 71];
+        w[0] = ((1u64 << 24) << z) >> 2;
+        for (s, ws) in w.iter_mut().enumerate().skip(1) {
+            *ws = if s <= 30 { dir[s.div_ceil(2)] } else { cls[4 + (s - 31) / 2] };
+        }
+        let total: u64 = w.iter().sum();
+        let mut f = [0u64; 71];
+        for s in 0..71 {
+            f[s] = 1 + w[s] * (SCALE - 71) / total;
+        }
+        f[0] += SCALE - f.iter().sum::<u64>();
+        let mut cum = [0u64; 72];
+        for s in 0..71 {
+            cum[s + 1] = cum[s] + f[s];
+        }
+        Model { f, cum }
+    }
+
+    /// Model `id` (1..=240).
+    pub fn model(id: u8) -> &'static Model {
+        static MODELS: OnceLock<Vec<Model>> = OnceLock::new();
+        let all = MODELS.get_or_init(|| {
+            let all: Vec<Model> = (0..240).map(|i| build(i / 16, (i % 16) as u32)).collect();
+            let mut h = crc32fast::Hasher::new();
+            for m in &all {
+                for c in m.cum {
+                    h.update(&(c as u16).to_le_bytes());
+                }
+            }
+            assert_eq!(h.finalize(), MODELS_CHECK, "the generator's models differ from spec 5.3.3");
+            all
+        });
+        &all[id as usize - 1]
+    }
+
+    /// Symbol, raw-bit count and raw value of residual `q` (spec 5.3.4).
+    pub fn symbol(q: i32) -> (usize, u32, u32) {
+        let a = q.unsigned_abs();
+        assert!(a < 1 << 24, "|q| < 2^24");
+        if a <= 15 {
+            (if q < 0 { 2 * a as usize - 1 } else { 2 * a as usize }, 0, 0)
+        } else {
+            let l = a.ilog2();
+            (31 + 2 * (l as usize - 4) + (q < 0) as usize, l, a - (1 << l))
+        }
+    }
+
+    /// One coding operation on a state: a symbol of a model, or `bits` raw bits.
+    enum Op {
+        Sym { st: usize, model: u8, s: usize },
+        Raw { st: usize, bits: u32, v: u32 },
+    }
+
+    /// The operations of a segment in decoding order (spec 5.3.5).
+    fn ops(cols: &[[u8; 3]], rows: usize, q: &[i32]) -> Vec<Op> {
+        let c = cols.len();
+        assert_eq!(q.len(), rows * c);
+        let mut out = Vec::new();
+        for r in 0..rows {
+            for (j, col) in cols.iter().enumerate() {
+                let v = q[r * c + j];
+                if col[2] == 0 {
+                    assert_eq!(v, 0, "a column of model 0 codes no residual");
+                    continue;
+                }
+                let st = j % 4;
+                let (s, l, raw) = symbol(v);
+                out.push(Op::Sym { st, model: col[2], s });
+                if l > 16 {
+                    out.push(Op::Raw { st, bits: 16, v: raw & 0xFFFF });
+                    out.push(Op::Raw { st, bits: l - 16, v: raw >> 16 });
+                } else if l > 0 {
+                    out.push(Op::Raw { st, bits: l, v: raw });
+                }
+            }
+        }
+        out
+    }
+
+    /// The stream of a segment, by the encoder of spec 5.3.5 (informative text):
+    /// empty when every model is 0.
+    pub fn encode(cols: &[[u8; 3]], rows: usize, q: &[i32]) -> Vec<u8> {
+        let ops = ops(cols, rows, q);
+        if cols.iter().all(|c| c[2] == 0) {
+            return Vec::new();
+        }
+        let mut x = [LOW; 4];
+        let mut words: Vec<u16> = Vec::new();
+        for op in ops.iter().rev() {
+            let (st, x_max) = match *op {
+                Op::Sym { st, model: id, s } => (st, model(id).f[s] << 17),
+                Op::Raw { st, bits, .. } => (st, 1u64 << (32 - bits)),
+            };
+            while x[st] >= x_max {
+                words.push(x[st] as u16);
+                x[st] >>= 16;
+            }
+            x[st] = match *op {
+                Op::Sym { model: id, s, .. } => {
+                    let m = model(id);
+                    (x[st] / m.f[s]) * SCALE + x[st] % m.f[s] + m.cum[s]
+                }
+                Op::Raw { bits, v, .. } => (x[st] << bits) + v as u64,
+            };
+            assert!((LOW..1 << 32).contains(&x[st]), "rANS state out of range");
+        }
+        let mut out: Vec<u8> = x.iter().flat_map(|&v| (v as u32).to_le_bytes()).collect();
+        for w in words.iter().rev() {
+            out.extend_from_slice(&w.to_le_bytes());
+        }
+        out
+    }
+
+    /// Why a stream does not decode (offsets are inside the stream).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Fail {
+        /// [R-PRED-6] initial state `i` below 2^16.
+        StateLow(usize),
+        /// [R-PRED-7] a word is needed after the last one.
+        Short,
+        /// [R-PRED-8] words left; the byte offset of the first unread one.
+        Left(usize),
+        /// [R-PRED-8] state `i` does not end at 2^16.
+        Final(usize),
+    }
+
+    /// The residuals of a stream, by the decoder of spec 5.3.5 (the length rules of
+    /// [R-PRED-4] are the caller's).
+    pub fn decode(cols: &[[u8; 3]], rows: usize, stream: &[u8]) -> Result<Vec<i32>, Fail> {
+        let c = cols.len();
+        if cols.iter().all(|c| c[2] == 0) {
+            return Ok(vec![0; rows * c]);
+        }
+        let mut x = [0u64; 4];
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi = u32::from_le_bytes(stream[4 * i..4 * i + 4].try_into().expect("4 bytes")) as u64;
+            if *xi < LOW {
+                return Err(Fail::StateLow(i));
+            }
+        }
+        let mut pos = 16usize;
+        let renorm = |x: &mut u64, pos: &mut usize| -> Result<(), Fail> {
+            if *x < LOW {
+                let w = stream.get(*pos..*pos + 2).ok_or(Fail::Short)?;
+                *x = (*x << 16) | u16::from_le_bytes([w[0], w[1]]) as u64;
+                *pos += 2;
+            }
+            Ok(())
+        };
+        let uniform = |x: &mut u64, pos: &mut usize, k: u32| -> Result<u32, Fail> {
+            let v = (*x & ((1 << k) - 1)) as u32;
+            *x >>= k;
+            renorm(x, pos)?;
+            Ok(v)
+        };
+        let mut out = Vec::with_capacity(rows * c);
+        for _ in 0..rows {
+            for (j, col) in cols.iter().enumerate() {
+                if col[2] == 0 {
+                    out.push(0);
+                    continue;
+                }
+                let (m, st) = (model(col[2]), j % 4);
+                let slot = x[st] & (SCALE - 1);
+                let s = (0..71).rev().find(|&s| m.cum[s] <= slot).expect("cum[0] = 0");
+                x[st] = m.f[s] * (x[st] >> 15) + slot - m.cum[s];
+                renorm(&mut x[st], &mut pos)?;
+                let q = if s <= 30 {
+                    let a = s.div_ceil(2) as i32;
+                    if s % 2 == 1 {
+                        -a
+                    } else {
+                        a
+                    }
+                } else {
+                    let l = 4 + (s as u32 - 31) / 2;
+                    let r = if l <= 16 {
+                        uniform(&mut x[st], &mut pos, l)?
+                    } else {
+                        let lo = uniform(&mut x[st], &mut pos, 16)?;
+                        lo | uniform(&mut x[st], &mut pos, l - 16)? << 16
+                    };
+                    let a = ((1u32 << l) + r) as i32;
+                    if (s - 31) % 2 == 1 {
+                        -a
+                    } else {
+                        a
+                    }
+                };
+                out.push(q);
+            }
+        }
+        if pos != stream.len() {
+            return Err(Fail::Left(pos));
+        }
+        match x.iter().position(|&v| v != LOW) {
+            Some(i) => Err(Fail::Final(i)),
+            None => Ok(out),
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------
@@ -754,6 +1216,8 @@ pub fn synthetic_vectors() -> Vec<Vector> {
     invalid_head(&mut b);
     invalid_segments(&mut b);
     invalid_skel(&mut b);
+    valid_predictive(&mut b);
+    invalid_predictive(&mut b);
     b.out
 }
 
@@ -1762,7 +2226,17 @@ fn invalid_segments(b: &mut Builder) {
         );
     }
     // UNKNOWN_CODING_MODE (R-SEG-3)
-    seg(b, "x-mode-2", "coding mode 2", &["R-SEG-3"], 2, &|p| p[6] = 2, ErrorCode::UnknownCodingMode, 6);
+    seg(b, "x-mode-3", "coding mode 3 (the first value SIB 1.1 leaves undefined)", &["R-SEG-3"], 2, &|p| p[6] = 3, ErrorCode::UnknownCodingMode, 6);
+    seg(
+        b,
+        "x-tablelen-pred-dense-as-mode-2",
+        "a dense segment (table_len 16) whose mode byte says 2: a 1.1 reader rejects it with BAD_TABLE_LEN (a 1.0 reader said UNKNOWN_CODING_MODE)",
+        &["R-PRED-1", "R-SEG-3", "R-ORDER-7"],
+        2,
+        &|p| p[6] = 2,
+        ErrorCode::BadTableLen,
+        8,
+    );
     seg(b, "x-mode-255", "coding mode 255", &["R-SEG-3"], 1, &|p| p[6] = 255, ErrorCode::UnknownCodingMode, 6);
     // flags (R-SEG-4)
     seg(b, "x-field-flags-bit1", "segment flags bit 1 set", &["R-SEG-4"], 1, &|p| p[7] = 2, ErrorCode::BadField, 7);
@@ -2227,6 +2701,709 @@ fn invalid_skel(b: &mut Builder) {
     skel_vec(b, "x-limit-joints", "skel joint_count 1025, over the default max_joints", with(&|p| set_u16(p, 2, 1025)), ErrorCode::LimitExceeded, 2);
 }
 
+// ---------------------------------------------------------------------------------
+// Mode 2: predictive segments (SIB 1.1, spec 5.3)
+
+/// Value `dof` of frame `frame` of a clip's expected output, as bits.
+fn out_bits(clip: &Clip, frame: usize, dof: usize) -> u32 {
+    clip.frames().expect("finite")[frame * clip.head.src as usize + dof].to_bits()
+}
+
+fn valid_predictive(b: &mut Builder) {
+    {
+        let clip = base_pred();
+        let all: Vec<[u8; 3]> = clip.segs.iter().flat_map(|s| s.pred().cols.clone()).collect();
+        assert!((0..3).all(|p| all.iter().any(|c| c[1] == p)), "every predictor");
+        assert!(all.iter().any(|c| c[2] == 0) && all.iter().filter(|c| c[2] != 0).map(|c| c[2]).collect::<std::collections::BTreeSet<_>>().len() >= 5);
+        assert!((0..4).all(|st| clip.segs[0].pred().cols.iter().skip(st).step_by(4).any(|c| c[2] != 0)), "segment 0 uses every state");
+        b.valid(
+            "v-pred-basic",
+            "three predictive segments (version 1.1): 7 predicted columns in shuffled order, one DOF uncoded, all three predictors, models 0, 1, 17, 33, 64, 120, 200 and 240, all four rANS states (state 2 unused in the third segment), direct residuals and short escapes",
+            &["R-SEG-3", "R-PRED-1", "R-PRED-2", "R-PRED-3", "R-PRED-4", "R-PRED-5", "R-PRED-6", "R-PRED-8", "R-DEC-1", "R-STREAM-1"],
+            &clip,
+        );
+        let mut c0 = clip.clone();
+        c0.head.minor = 0;
+        b.valid(
+            "v-pred-minor-0",
+            "the predictive segments of v-pred-basic in a file that declares version 1.0 (an encoder SHOULD write 1.1): a 1.1 reader decodes it",
+            &["R-VER-1", "R-SEG-3", "R-PRED-5"],
+            &c0,
+        );
+    }
+    {
+        // Every escape class (L = 4..=23) with both signs, raw values of at most 16
+        // bits (one uniform read) and of 17..23 bits (two reads), the largest |q|.
+        let mut esc: Vec<i32> = vec![15, -15, 1 << 16, -(1 << 16), (1 << 24) - 1];
+        for l in 4..=23u32 {
+            esc.push((1 << l) + (0x2D_5A5A & ((1 << l) - 1)) as i32);
+            esc.push(-((1i32 << (l + 1)) - 1));
+        }
+        let head = pred_head(19, 6, (0..6).collect(), 0, 6, 0xA1);
+        let cols = vec![[0, 0, 1], [40, 1, 16], [90, 2, 100], [128, 0, 161], [200, 1, 240], [255, 2, 225]];
+        let mut clip = Clip { head: head.clone(), skel: None, segs: Vec::new() };
+        let mut rng = Rng::new(53);
+        let mut k = 0usize;
+        for s in 0..head.segment_count() {
+            let plan = PredPlan { anchor: false, cols: cols.clone() };
+            let seg = pred_segment(&clip, s, &mut rng, &plan, &mut |rng, _, _| {
+                k += 1;
+                if k % 2 == 0 && k / 2 <= esc.len() {
+                    esc[k / 2 - 1]
+                } else {
+                    small_q(rng)
+                }
+            });
+            clip.segs.push(seg);
+        }
+        let used: Vec<i32> = clip.segs.iter().flat_map(|s| s.pred().q.clone()).collect();
+        assert!(esc.iter().all(|q| used.contains(q)), "every escape residual is coded");
+        for l in 4..=23u32 {
+            for sign in [1i64, -1] {
+                assert!(used.iter().any(|&q| q as i64 * sign > 0 && q.unsigned_abs().ilog2() == l), "escape class {l} sign {sign}");
+            }
+        }
+        b.valid(
+            "v-pred-escapes",
+            "residuals of every escape class (|q| from 16 to 2^24 - 1, both signs): raw values of up to 16 bits (one uniform read) and of 17 to 23 bits (two reads, low 16 bits first), |q| = 2^16, steps of codes 0 to 255",
+            &["R-PRED-3", "R-PRED-5", "R-PRED-6", "R-PRED-8", "R-DEC-1"],
+            &clip,
+        );
+    }
+    {
+        let mut head = pred_head(21, 7, vec![6, 1, 4, 0, 2, 5, 3], 2, 10, 0xA2);
+        head.bits = 1;
+        let segs = gen_pred(&head, 54, &[], |s| Some(PredPlan { anchor: s == 1, cols: pred_cols(5, s + 2) }));
+        b.valid(
+            "v-pred-fdf",
+            "F = 2 float columns in predictive segments (the float block, row by row, then the stream), the second segment anchored; b = 1 (index_bits does not matter in mode 2)",
+            &["R-SEG-8", "R-PRED-2", "R-PRED-5", "R-SEG-6", "R-SEG-4"],
+            &Clip { head, skel: None, segs },
+        );
+    }
+    {
+        let head = pred_head(9, 4, vec![3, 0, 1], 3, 4, 0xA3);
+        let segs = gen_pred(&head, 55, &[], |_| Some(PredPlan { anchor: false, cols: vec![] }));
+        b.valid(
+            "v-pred-fdf-all",
+            "F = m = 3: predictive segments with no predicted column (no column block, no stream), only the float block",
+            &["R-PRED-2", "R-PRED-4", "R-SEG-8"],
+            &Clip { head, skel: None, segs },
+        );
+    }
+    {
+        let head = pred_head(6, 3, vec![], 0, 2, 0xA4);
+        let segs = gen_pred(&head, 56, &[], |_| Some(PredPlan { anchor: false, cols: vec![] }));
+        b.valid(
+            "v-pred-mask-none",
+            "m = 0: predictive segments of exactly 12 bytes; every frame is the initial pose",
+            &["R-PRED-2", "R-PRED-4", "R-HEAD-7"],
+            &Clip { head, skel: None, segs },
+        );
+    }
+    {
+        let clip = pred_three_columns();
+        b.valid(
+            "v-pred-unused-states",
+            "three predicted columns, the third of model 0: rANS state 2 is never touched and state 3 belongs to no column; both are written as 2^16 and end there",
+            &["R-PRED-6", "R-PRED-8"],
+            &clip,
+        );
+    }
+    {
+        // -0.0 in the pose: a predicted column computes p + q * s even with model 0,
+        // and p + (+0.0) is +0.0; a float column adding -0.0 keeps -0.0.
+        let head = {
+            let mut h = Head::new(0, 8, 7, 6, vec![0, 1, 2, 3, 4], 1, 3, vec![-0.0, -0.0, -0.0, -0.0, 1.5, -0.0]);
+            h.minor = 1;
+            h
+        };
+        let zero_floats = |rows: usize| vec![-0.0f32; rows];
+        let seg0 = Seg::predictive(
+            1,
+            3,
+            None,
+            Pred {
+                cols: vec![[0, 0, 0], [255, 1, 0], [128, 2, 0], [7, 0, 5]],
+                floats: zero_floats(3),
+                q: vec![0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, -1],
+                stream: None,
+            },
+        );
+        let seg1 = Seg::predictive(
+            4,
+            3,
+            Some(vec![-0.0; 5]),
+            Pred { cols: vec![[0, 2, 0], [1, 1, 0], [254, 0, 0], [128, 2, 0]], floats: zero_floats(3), q: vec![0; 12], stream: None },
+        );
+        let clip = Clip { head, skel: None, segs: vec![seg0, seg1] };
+        assert_eq!(clip.segs[1].pred().stream(3), Vec::<u8>::new(), "all models 0: no stream");
+        assert_eq!(out_bits(&clip, 1, 0), 0x8000_0000, "a float column adding -0.0 keeps -0.0");
+        assert_eq!(out_bits(&clip, 1, 1), 0, "a model-0 column turns -0.0 into +0.0");
+        assert_eq!(out_bits(&clip, 4, 3), 0, "after the -0.0 anchor too");
+        assert_eq!(out_bits(&clip, 6, 5), 0x8000_0000, "the uncoded DOF keeps -0.0");
+        b.valid(
+            "v-pred-signed-zero",
+            "-0.0 in the pose and an anchor: predicted columns (model 0, every predictor) compute p + 0 * s = +0.0, a float column adding -0.0 keeps -0.0, an uncoded DOF keeps -0.0; the second segment has no stream at all",
+            &["R-PRED-4", "R-PRED-5", "R-DEC-1", "R-SEG-6"],
+            &clip,
+        );
+    }
+    {
+        // Step codes at both ends and around the binades: row 0 adds 1 * s (the step
+        // itself), row 1 (2^24 - 1) * s (rounded), row 2 -(2^23 + 1) * s.
+        let codes: [u8; 8] = [0, 1, 7, 8, 127, 128, 248, 255];
+        assert_eq!(rans::step(0), 2f32.powi(-16));
+        assert_eq!(rans::step(128), 1.0);
+        assert_eq!(rans::step(255), f32::from_bits(0x3FEA_C0C7) * 32768.0);
+        let mut head = Head::new(0, 8, 4, 8, (0..8).collect(), 0, 3, vec![0.0; 8]);
+        head.minor = 1;
+        let cols: Vec<[u8; 3]> = codes.iter().zip([1u8, 50, 100, 150, 200, 240, 17, 33]).map(|(&c, m)| [c, 0, m]).collect();
+        let q: Vec<i32> = [1, (1 << 24) - 1, -((1 << 23) + 1)].iter().flat_map(|&v| [v; 8]).collect();
+        let inexact = codes.iter().filter(|&&c| ((((1 << 24) - 1) as f32 * rans::step(c)) as f64) != ((1 << 24) - 1) as f64 * rans::step(c) as f64).count();
+        assert!(inexact >= 4, "q * s must round for several steps");
+        let clip = Clip { head, skel: None, segs: vec![Seg::predictive(1, 3, None, Pred { cols, floats: vec![], q, stream: None })] };
+        for (j, &c) in codes.iter().enumerate() {
+            assert_eq!(out_bits(&clip, 1, j), rans::step(c).to_bits(), "frame 1 shows step({c})");
+        }
+        b.valid(
+            "v-pred-step-extremes",
+            "step codes 0 (2^-16), 1, 7, 8, 127, 128 (1.0), 248 and 255 (1.917 * 2^15): frame 1 holds the steps themselves, then (2^24 - 1) * s and -(2^23 + 1) * s, products that round in binary32",
+            &["R-PRED-3", "R-PRED-5", "R-DEC-1"],
+            &clip,
+        );
+    }
+    {
+        let mut head = Head::new(0, 8, 11, 4, vec![0, 1, 2, 3], 0, 10, vec![1.0 + 2f32.powi(-20), 1000.1, -3.3, 12345.678]);
+        head.minor = 1;
+        let cols = vec![[77, 2, 40], [201, 1, 100], [13, 2, 200], [150, 2, 120]];
+        // The first seed whose content tells both mistaken decoders apart from a
+        // conforming one (most do; the search keeps the vector discriminating).
+        let clip = (57..1000u64)
+            .map(|seed| {
+                let mut clip = Clip { head: head.clone(), skel: None, segs: Vec::new() };
+                let mut rng = Rng::new(seed);
+                let seg = pred_segment(&clip, 0, &mut rng, &PredPlan { anchor: false, cols: cols.clone() }, &mut |rng, r, j| {
+                    if (r + j) % 3 == 0 {
+                        (rng.below(1 << 22) as i32) - (1 << 21)
+                    } else {
+                        small_q(rng)
+                    }
+                });
+                clip.segs.push(seg);
+                clip
+            })
+            .find(|clip| {
+                let exact = clip.frames().expect("finite");
+                clip.frames_as(Decoder::Fused).expect("finite") != exact && clip.frames_as(Decoder::Reassociates).expect("finite") != exact
+            })
+            .expect("a seed whose frames show the rounding of every operation");
+        b.valid(
+            "v-pred-rounding",
+            "predictions and p + q * s whose binary32 rounding shows: a decoder using a fused multiply-add, or computing the slope as (P1 + P1) - P2, gives other frames",
+            &["R-PRED-5", "R-DEC-1"],
+            &clip,
+        );
+    }
+    {
+        let head = pred_head(33, 6, vec![2, 0, 1, 5, 3, 4], 1, 8, 0xA5);
+        let table = gen_segments(&head, 58, |s| if s == 1 { sparse(8) } else { dense(8) });
+        let segs = gen_pred(&head, 59, &table, |s| (s >= 2).then(|| PredPlan { anchor: s == 3, cols: pred_cols(5, s) }));
+        b.valid(
+            "v-pred-mixed",
+            "a dense, a sparse, then two predictive segments (the last anchored): P2 of the first predictive row is the pose the table modes left",
+            &["R-SEG-3", "R-PRED-5", "R-SEG-10", "R-SEG-12", "R-SEG-6"],
+            &Clip { head, skel: None, segs },
+        );
+    }
+    {
+        let head = pred_head(33, 5, vec![4, 3, 2, 1, 0], 0, 8, 0xA6);
+        let table = gen_segments(&head, 60, |_| dense(10));
+        let slopes = |s: usize| (0..5).map(|j| [(100 + 5 * j + s) as u8, if j % 2 == 0 { 2 } else { 1 }, MODEL_PICKS[(j + s) % 9].max(1)]).collect();
+        let segs = gen_pred(&head, 61, &table, |s| (s != 2).then(|| PredPlan { anchor: false, cols: slopes(s) }));
+        let clip = Clip { head, skel: None, segs };
+        assert_ne!(clip.frames_as(Decoder::CarriesP2).expect("finite"), clip.frames().expect("finite"), "keeping P2 across segments must show");
+        b.valid(
+            "v-pred-p2-reset",
+            "predictive, predictive, dense, predictive segments with slope predictors and no anchors: P2 = P1 at every segment's first row, so a decoder that keeps P2 from the previous segment gives other frames",
+            &["R-PRED-5", "R-SEG-3", "R-SEG-10"],
+            &clip,
+        );
+    }
+    {
+        let head = pred_head(25, 5, vec![0, 1, 2, 3, 4], 0, 6, 0xA7);
+        let segs = gen_pred(&head, 62, &[], |s| Some(PredPlan { anchor: s % 2 == 1, cols: if s == 2 { vec![[128, 2, 0]; 5] } else { pred_cols(5, s + 3) } }));
+        b.valid(
+            "v-pred-anchor",
+            "predictive segments 1 and 3 anchored with the pose a decoder holds there (P2 = P1 = the anchor at their first row); segment 2 has only model-0 columns and no stream",
+            &["R-SEG-4", "R-SEG-6", "R-PRED-4", "R-PRED-5"],
+            &Clip { head, skel: None, segs },
+        );
+    }
+    {
+        let head = pred_head(601, 2, vec![1, 0], 0, 600, 0xA8);
+        let cols = vec![[96, 2, 9], [104, 2, 130]];
+        let mut clip = Clip { head, skel: None, segs: Vec::new() };
+        let mut rng = Rng::new(63);
+        let seg = pred_segment(&clip, 0, &mut rng, &PredPlan { anchor: false, cols }, &mut |rng, _, _| match rng.below(10) {
+            0 => 1,
+            1 => -1,
+            _ => 0,
+        });
+        clip.segs.push(seg);
+        b.valid(
+            "v-pred-long-slope",
+            "one predictive segment of 600 rows with slope predictors: values integrate residuals twice (the reference decoder's overflow proof does not reach past 512 rows)",
+            &["R-PRED-5", "R-DEC-2", "R-HEAD-9"],
+            &clip,
+        );
+    }
+}
+
+/// The literal decoder's verdict on predictive segment `seg` of `file`'s chunk `i`
+/// after an edit (a sanity check of an invalid vector's expected error).
+fn stream_fail(file: &File, i: usize, seg: &Seg) -> Option<rans::Fail> {
+    let p = &file.chunks[i].payload;
+    rans::decode(&seg.pred().cols, seg.rows as usize, &p[seg.stream_at()..]).err()
+}
+
+fn invalid_predictive(b: &mut Builder) {
+    let clip = base_pred();
+    let f = clip.file();
+    // Mutate segment chunk `i` of the base predictive clip, CRC recomputed; `off` is
+    // relative to the payload.
+    let pseg = |b: &mut Builder, name: &str, what: &str, cl: &[&str], i: usize, edit: &dyn Fn(&mut Vec<u8>), code: ErrorCode, off: u64| {
+        let mut g = f.clone();
+        edit(&mut g.chunks[i].payload);
+        b.invalid_file(name, what, cl, &g, code, f.payload_at(i) + off);
+    };
+    let s0 = clip.segs[0].clone();
+    let (cols0, st0) = (s0.data_at(), s0.stream_at());
+    let len0 = f.chunks[1].payload.len();
+    assert_eq!(cols0, 12);
+
+    // BAD_TABLE_LEN (R-PRED-1)
+    pseg(
+        b,
+        "x-tablelen-pred-1",
+        "a predictive segment with table_len 1 (no table bytes follow)",
+        &["R-PRED-1"],
+        2,
+        &|p| set_u32(p, 8, 1),
+        ErrorCode::BadTableLen,
+        8,
+    );
+    pseg(
+        b,
+        "x-tablelen-pred-256",
+        "a predictive segment with table_len 256 = 2^b and 1024 table bytes inserted: a table is never allowed in mode 2",
+        &["R-PRED-1", "R-SEG-5"],
+        1,
+        &|p| {
+            set_u32(p, 8, 256);
+            p.splice(12..12, std::iter::repeat(0u8).take(1024));
+        },
+        ErrorCode::BadTableLen,
+        8,
+    );
+
+    // BAD_LENGTH: the minimum (R-PRED-2)
+    pseg(
+        b,
+        "x-length-pred-short-columns",
+        "a predictive payload that ends inside its column block (below 12 + 3c bytes)",
+        &["R-PRED-2"],
+        1,
+        &|p| p.truncate(12 + 10),
+        ErrorCode::BadLength,
+        0,
+    );
+    {
+        let c = base_pred_fdf();
+        let g0 = c.file();
+        let s = &c.segs[0];
+        let mut g = g0.clone();
+        let p = &mut g.chunks[1].payload;
+        p[s.data_at() + 3 + 1] = 3;
+        p.truncate(s.floats_at() + 4 * 7);
+        b.invalid_file(
+            "x-length-pred-minimum-bad-predictor",
+            "F = 2 and a payload that ends inside the float block, with predictor 3 in column 1: the minimum length (checked with the fixed fields) is reported, not the predictor",
+            &["R-PRED-2", "R-PRED-3", "R-ORDER-7"],
+            &g,
+            ErrorCode::BadLength,
+            g.payload_at(1),
+        );
+        let s1 = &c.segs[1];
+        let mut g = g0.clone();
+        let p = &mut g.chunks[2].payload;
+        set_f32(p, 12 + 4 * 2, f32::NAN);
+        assert_eq!(s1.data_at(), 12 + 4 * 7, "anchored");
+        p.truncate(s1.data_at() + 3 * 5 - 1);
+        b.invalid_file(
+            "x-length-pred-minimum-nan-anchor",
+            "an anchored predictive segment too short for its column block whose anchor holds a NaN: BAD_LENGTH, not NON_FINITE",
+            &["R-PRED-2", "R-SEG-6", "R-ORDER-7"],
+            &g,
+            ErrorCode::BadLength,
+            g.payload_at(2),
+        );
+    }
+
+    // BAD_FIELD: predictor and model (R-PRED-3)
+    let col = |j: usize| (cols0 + 3 * j) as u64;
+    pseg(b, "x-field-pred-predictor-3", "predictor 3 in column 2", &["R-PRED-3"], 1, &|p| p[cols0 + 3 * 2 + 1] = 3, ErrorCode::BadField, col(2) + 1);
+    pseg(
+        b,
+        "x-field-pred-model-241",
+        "model 241 (the first reserved id) in column 5 of the third segment",
+        &["R-PRED-3"],
+        3,
+        &|p| p[cols0 + 3 * 5 + 2] = 241,
+        ErrorCode::BadField,
+        col(5) + 2,
+    );
+    pseg(
+        b,
+        "x-field-pred-predictor-before-model",
+        "column 0 with predictor 255 and model 255: the predictor (first in byte order) is reported",
+        &["R-PRED-3", "R-ORDER-7"],
+        1,
+        &|p| {
+            p[cols0 + 1] = 255;
+            p[cols0 + 2] = 255;
+        },
+        ErrorCode::BadField,
+        col(0) + 1,
+    );
+    pseg(
+        b,
+        "x-field-pred-columns-in-order",
+        "predictor 3 in column 4 and model 250 in column 1: columns are checked in order, so column 1's model is reported",
+        &["R-PRED-3", "R-ORDER-7"],
+        2,
+        &|p| {
+            p[cols0 + 3 * 4 + 1] = 3;
+            p[cols0 + 3 + 2] = 250;
+        },
+        ErrorCode::BadField,
+        col(1) + 2,
+    );
+    pseg(
+        b,
+        "x-field-pred-model-before-stream",
+        "model 241 in the last column and a stream one byte short of its length rule: the column block comes first",
+        &["R-PRED-3", "R-PRED-4", "R-ORDER-7"],
+        1,
+        &|p| {
+            p[cols0 + 3 * 6 + 2] = 241;
+            p.pop();
+        },
+        ErrorCode::BadField,
+        col(6) + 2,
+    );
+    {
+        let c = base_pred_fdf();
+        let g0 = c.file();
+        let s1 = &c.segs[1];
+        let mut g = g0.clone();
+        let p = &mut g.chunks[2].payload;
+        set_f32(p, 12 + 4 * 3, f32::NEG_INFINITY);
+        p[s1.data_at() + 1] = 7;
+        b.invalid_file(
+            "x-nonfinite-pred-anchor-before-columns",
+            "an anchored predictive segment with anchor[3] = -infinity and predictor 7 in column 0: the anchor is checked first",
+            &["R-SEG-6", "R-PRED-3", "R-ORDER-7", "R-FINITE-1"],
+            &g,
+            ErrorCode::NonFinite,
+            g.payload_at(2) + 24,
+        );
+        let s0 = &c.segs[0];
+        let mut g = g0.clone();
+        let p = &mut g.chunks[1].payload;
+        p[s0.data_at() + 3 * 4 + 2] = 250;
+        set_f32(p, s0.floats_at(), f32::NAN);
+        b.invalid_file(
+            "x-field-pred-model-before-floats",
+            "model 250 in the last column and a NaN as the first float: the column block is checked before the float block",
+            &["R-PRED-3", "R-SEG-8", "R-ORDER-7"],
+            &g,
+            ErrorCode::BadField,
+            g.payload_at(1) + (s0.data_at() + 3 * 4 + 2) as u64,
+        );
+        let at = s0.floats_at() + 4 * (3 * 2 + 1);
+        let mut g = g0.clone();
+        set_f32(&mut g.chunks[1].payload, at, f32::NAN);
+        b.invalid_file(
+            "x-nonfinite-pred-float",
+            "a value of the float block (row 3, column 1) is NaN",
+            &["R-SEG-8", "R-FINITE-1"],
+            &g,
+            ErrorCode::NonFinite,
+            g.payload_at(1) + at as u64,
+        );
+        let mut g = g0.clone();
+        let p = &mut g.chunks[2].payload;
+        set_f32_bits(p, s1.floats_at() + 4, 0x7F80_0000);
+        p.push(0);
+        b.invalid_file(
+            "x-nonfinite-pred-float-before-stream-length",
+            "+infinity in the float block of an anchored segment whose stream has an odd length: the floats come before the stream length",
+            &["R-SEG-8", "R-PRED-4", "R-ORDER-7", "R-FINITE-1"],
+            &g,
+            ErrorCode::NonFinite,
+            g.payload_at(2) + (s1.floats_at() + 4) as u64,
+        );
+    }
+
+    // BAD_LENGTH: the stream length (R-PRED-4)
+    pseg(
+        b,
+        "x-length-pred-stream-odd",
+        "a stream of 16 + an odd number of bytes (one byte appended)",
+        &["R-PRED-4"],
+        1,
+        &|p| p.push(0),
+        ErrorCode::BadLength,
+        0,
+    );
+    pseg(
+        b,
+        "x-length-pred-stream-14",
+        "a stream of 14 bytes: shorter than its four states",
+        &["R-PRED-4"],
+        1,
+        &|p| p.truncate(st0 + 14),
+        ErrorCode::BadLength,
+        0,
+    );
+    pseg(
+        b,
+        "x-length-pred-stream-missing",
+        "columns with models but no stream at all (S = 0)",
+        &["R-PRED-4"],
+        2,
+        &|p| p.truncate(st0),
+        ErrorCode::BadLength,
+        0,
+    );
+    pseg(
+        b,
+        "x-length-pred-stream-before-states",
+        "state 0 below 2^16 and a stream of odd length: the length rule comes before the states",
+        &["R-PRED-4", "R-PRED-6", "R-ORDER-7"],
+        1,
+        &|p| {
+            set_u32(p, st0, 0x1234);
+            p.push(0);
+        },
+        ErrorCode::BadLength,
+        0,
+    );
+    {
+        let mut c = base_pred();
+        let s1 = c.segs[1].pred_mut();
+        for col in &mut s1.cols {
+            col[2] = 0;
+        }
+        s1.q.iter_mut().for_each(|q| *q = 0);
+        let mut g = c.file();
+        let p = &mut g.chunks[2].payload;
+        assert_eq!(p.len(), c.segs[1].stream_at(), "all models 0: no stream");
+        for _ in 0..4 {
+            p.extend_from_slice(&(1u32 << 16).to_le_bytes());
+        }
+        b.invalid_file(
+            "x-length-pred-stream-without-models",
+            "every model 0, yet 16 bytes of stream (four states of 2^16) follow the column block",
+            &["R-PRED-4"],
+            &g,
+            ErrorCode::BadLength,
+            g.payload_at(2),
+        );
+    }
+
+    // BAD_STREAM: initial states (R-PRED-6)
+    let check = |g: &File, i: usize, seg: &Seg, want: rans::Fail| assert_eq!(stream_fail(g, i, seg), Some(want), "the generator's decoder agrees");
+    {
+        let mut g = f.clone();
+        set_u32(&mut g.chunks[2].payload, st0 + 4, 0xFFFF);
+        check(&g, 2, &clip.segs[1], rans::Fail::StateLow(1));
+        b.invalid_file(
+            "x-stream-pred-state-low",
+            "initial rANS state 1 is 0xFFFF, just below 2^16",
+            &["R-PRED-6"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(2) + st0 as u64 + 4,
+        );
+        let mut g = f.clone();
+        let p = &mut g.chunks[1].payload;
+        set_u32(p, st0 + 8, 0x8000);
+        p.truncate(st0 + 16);
+        check(&g, 1, &s0, rans::Fail::StateLow(2));
+        b.invalid_file(
+            "x-stream-pred-state-before-words",
+            "initial state 2 is 0x8000 and every word of the stream is missing: the states are checked before decoding",
+            &["R-PRED-6", "R-PRED-7", "R-ORDER-7"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(1) + st0 as u64 + 8,
+        );
+    }
+    {
+        let c = pred_three_columns();
+        let g0 = c.file();
+        let s = &c.segs[0];
+        let st = s.stream_at();
+        let mut g = g0.clone();
+        set_u32(&mut g.chunks[1].payload, st + 12, 0);
+        check(&g, 1, s, rans::Fail::StateLow(3));
+        b.invalid_file(
+            "x-stream-pred-unused-state-low",
+            "initial state 3, which no column uses (3 predicted columns), is 0: every initial state is checked",
+            &["R-PRED-6"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(1) + st as u64 + 12,
+        );
+        let mut g = g0.clone();
+        set_u32(&mut g.chunks[1].payload, st + 8, (1 << 16) + 1);
+        check(&g, 1, s, rans::Fail::Final(2));
+        b.invalid_file(
+            "x-stream-pred-final-state-model-0",
+            "initial state 2 is 2^16 + 1; its only column has model 0 and touches nothing, so it ends there, not at 2^16",
+            &["R-PRED-8"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(1) + st as u64 + 8,
+        );
+        let mut g = g0.clone();
+        let p = &mut g.chunks[1].payload;
+        set_u32(p, st + 12, (1 << 16) + 5);
+        let end = p.len();
+        p.extend_from_slice(&[0xCD, 0xAB]);
+        check(&g, 1, s, rans::Fail::Left(end - st));
+        b.invalid_file(
+            "x-stream-pred-words-before-final-state",
+            "a word left over and state 3 ending at 2^16 + 5: the unread word is reported first",
+            &["R-PRED-8", "R-ORDER-7"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(1) + end as u64,
+        );
+    }
+
+    // BAD_STREAM: running out of words (R-PRED-7), words left and final states (R-PRED-8)
+    {
+        assert!(len0 > st0 + 16, "the base stream has words");
+        let mut g = f.clone();
+        g.chunks[1].payload.truncate(len0 - 2);
+        check(&g, 1, &s0, rans::Fail::Short);
+        b.invalid_file(
+            "x-stream-pred-short",
+            "the last word of the stream removed: the decoder needs a word after the last one (reported at the payload end)",
+            &["R-PRED-7"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(1) + (len0 - 2) as u64,
+        );
+        let mut g = f.clone();
+        g.chunks[1].payload.truncate(st0 + 16);
+        check(&g, 1, &s0, rans::Fail::Short);
+        b.invalid_file(
+            "x-stream-pred-no-words",
+            "a stream of only its four (valid) states: the first word needed is missing (reported at the payload end)",
+            &["R-PRED-7", "R-PRED-4"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(1) + (st0 + 16) as u64,
+        );
+        let mut g = f.clone();
+        g.chunks[1].payload.extend_from_slice(&[0x34, 0x12]);
+        check(&g, 1, &s0, rans::Fail::Left(len0 - st0));
+        b.invalid_file(
+            "x-stream-pred-words-left",
+            "one word appended to a stream: it is never read (reported at that word)",
+            &["R-PRED-8"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(1) + len0 as u64,
+        );
+        // A flipped state bit that still reads every word but ends in a wrong state.
+        let mut found = None;
+        'search: for st in 0..4 {
+            for bit in 0..16 {
+                let mut g = f.clone();
+                let p = &mut g.chunks[1].payload;
+                let v = u32::from_le_bytes(p[st0 + 4 * st..st0 + 4 * st + 4].try_into().expect("4"));
+                set_u32(p, st0 + 4 * st, v ^ (1 << bit));
+                if let Some(rans::Fail::Final(k)) = stream_fail(&g, 1, &s0) {
+                    found = Some((g, st, bit, k));
+                    break 'search;
+                }
+            }
+        }
+        let (g, st, bit, k) = found.expect("some state flip ends in a wrong state");
+        b.invalid_file(
+            "x-stream-pred-final-state",
+            &format!("bit {bit} of initial state {st} flipped: every word is read but state {k} does not end at 2^16 (reported at state {k}'s initial field)"),
+            &["R-PRED-8"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(1) + (st0 + 4 * k) as u64,
+        );
+        let s2 = &clip.segs[2];
+        let mut g = f.clone();
+        let len2 = g.chunks[3].payload.len();
+        g.chunks[3].payload.truncate(len2 - 2);
+        check(&g, 3, s2, rans::Fail::Short);
+        b.invalid_file(
+            "x-stream-pred-third-segment",
+            "the third segment's stream lacks its last word, needed only for its last row: the stream is checked in full before any frame of the segment is output (17 frames are)",
+            &["R-PRED-7", "R-STREAM-1"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(3) + (len2 - 2) as u64,
+        );
+    }
+
+    // OVERFLOW (R-DEC-2) in a predictive segment: only a float column can overflow
+    // (|q * s| < 2^40, far below half an ulp of f32::MAX).
+    {
+        let max = f32::MAX;
+        let mut head = Head::new(0, 8, 9, 2, vec![0, 1], 1, 4, vec![max, 0.0]);
+        head.minor = 1;
+        let cols = vec![[128, 2, 1]];
+        let ok = Seg::predictive(1, 4, None, Pred { cols: cols.clone(), floats: vec![0.0, -1.0, 1.0, 0.0], q: vec![1, -2, 3, 0], stream: None });
+        let bad = Seg::predictive(5, 4, None, Pred { cols, floats: vec![1.0, max, -max, 0.0], q: vec![0, 1, 1, -1], stream: None });
+        let c = Clip { head, skel: None, segs: vec![ok, bad] };
+        assert_eq!(c.frames(), Err(1));
+        let g = c.file();
+        b.invalid_file(
+            "x-overflow-pred-float",
+            "the float column of the second predictive segment reaches +infinity (MAX + MAX) and stays there although -MAX follows: OVERFLOW, no frame of that segment is output",
+            &["R-DEC-2", "R-STREAM-1"],
+            &g,
+            ErrorCode::Overflow,
+            g.at(2),
+        );
+        let mut g = g.clone();
+        let p = &mut g.chunks[2].payload;
+        let end = p.len();
+        p.extend_from_slice(&[0, 0]);
+        check(&g, 2, &c.segs[1], rans::Fail::Left(end - c.segs[1].stream_at()));
+        b.invalid_file(
+            "x-stream-pred-before-overflow",
+            "the overflowing segment of x-overflow-pred-float with a word left in its stream: the stream rules come before the overflow rule",
+            &["R-PRED-8", "R-DEC-2", "R-ORDER-7"],
+            &g,
+            ErrorCode::BadStream,
+            g.payload_at(2) + end as u64,
+        );
+    }
+}
+
 /// The corpus excerpts: (name, motion file, ASF skeleton, frames, F, n_d, anchor
 /// every, what it exercises, clauses).
 type CorpusSpec = (&'static str, &'static str, Option<&'static str>, usize, u16, u16, Option<u32>, &'static str, &'static [&'static str]);
@@ -2297,8 +3474,47 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
             ),
         });
     }
+    for &(name, file, asf, frames, nd, anchor_every, exercises, cl) in CORPUS_PREDICTIVE {
+        use crate::codec::predictive::{encode_predictive, PredictiveOptions};
+        let asf_path = asf.map(|a| corpus.join(a));
+        let mut motion = crate::motion::load(&corpus.join(file), asf_path.as_deref(), None).map_err(|e| format!("{name}: {e}"))?;
+        let m = motion.dof_count();
+        motion.values.truncate(frames * m);
+        let opts = PredictiveOptions { segment_frames: nd, anchor_every, ..PredictiveOptions::default() };
+        let enc = encode_predictive(&motion, &opts).map_err(|e| format!("{name}: encoding {file}: {e}"))?;
+        let modes: Vec<_> = enc.file.segments.iter().map(|s| s.mode()).collect();
+        if !modes.iter().all(|&m| m == crate::container::format::CodingMode::Predictive) {
+            return Err(format!("{name}: the predictive encoder wrote segments of modes {modes:?}"));
+        }
+        out.push(Vector {
+            name: name.into(),
+            exercises: exercises.into(),
+            clauses: clauses(cl),
+            expect: Expect::Decode { frames: enc.decoded.clone(), frame_count: enc.file.header.frame_count, source_dofs: enc.file.header.source_dofs },
+            bytes: enc.bytes,
+            origin: format!(
+                "corpus: {file}, frames 0..{frames}, predictive encoder (default goal, n_d = {nd}{})",
+                anchor_every.map_or(String::new(), |a| format!(", anchor every {a}"))
+            ),
+        });
+    }
     Ok(out)
 }
+
+/// Corpus excerpts through the predictive encoder ([`crate::codec::predictive::encode_predictive`]):
+/// (name, motion file, ASF skeleton, frames, n_d, anchor every, what it exercises, clauses).
+type CorpusPredictiveSpec = (&'static str, &'static str, Option<&'static str>, usize, u16, Option<u32>, &'static str, &'static [&'static str]);
+
+const CORPUS_PREDICTIVE: &[CorpusPredictiveSpec] = &[(
+    "v-corpus-amc-walk-pred",
+    "amc/35_01.amc",
+    Some("amc/35.asf"),
+    40,
+    16,
+    Some(2),
+    "40 frames of CMU 35_01 (walk, ASF/AMC, 62 DOFs) through the predictive encoder: three mode-2 segments of n_d = 16 (16, 16 and 7 rows), the third anchored, Acclaim skel",
+    &["R-PRED-5", "R-PRED-6", "R-PRED-8", "R-SEG-6", "R-DEC-1"],
+)];
 
 /// Every vector: the synthetic ones and, when `corpus` is given, those from corpus
 /// motions. Sorted by name.
@@ -2727,5 +3943,48 @@ pub fn reference_outcome(bytes: &[u8]) -> Outcome {
         (Ok(d), Ok(())) if d.frames == streamed => Outcome::Output(f32_bytes(&d.frames)),
         (Err(e), Err(s)) if e == s => Outcome::Rejected { code: Some(e.code), offset: Some(e.offset), message: e.to_string(), frames_output: Some(frames) },
         (w, s) => Outcome::Broken(format!("whole-file and one-byte streaming decoding disagree: {:?} vs {:?}", w.map(|_| "ok"), s)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::container::predictive::{decode_residuals, encode_residuals, step_of_code, ColumnCoding, Predictor};
+
+    /// The generator's statement of spec 5.3 and the library's agree: steps, and
+    /// streams byte for byte in both directions (the models are checked against the
+    /// spec's CRC-32 when first built).
+    #[test]
+    fn the_generators_mode_2_agrees_with_the_library() {
+        for code in 0..=255u8 {
+            assert_eq!(rans::step(code).to_bits(), step_of_code(code).to_bits(), "step({code})");
+        }
+        let mut rng = Rng::new(7);
+        for case in 0..200 {
+            let c = rng.below(9);
+            let rows = 1 + rng.below(40);
+            let cols: Vec<[u8; 3]> =
+                (0..c).map(|_| [rng.below(256) as u8, rng.below(3) as u8, if rng.chance(20) { 0 } else { 1 + rng.below(240) as u8 }]).collect();
+            let q: Vec<i32> = (0..rows * c)
+                .map(|i| {
+                    if cols[i % c.max(1)][2] == 0 {
+                        0
+                    } else if rng.chance(5) {
+                        let l = 4 + rng.below(20) as u32;
+                        ((1i32 << l) + rng.below(1 << l) as i32).min((1 << 24) - 1) * if rng.chance(50) { -1 } else { 1 }
+                    } else {
+                        small_q(&mut rng)
+                    }
+                })
+                .collect();
+            let lib_cols: Vec<ColumnCoding> =
+                cols.iter().map(|c| ColumnCoding { step_code: c[0], predictor: Predictor::from_code(c[1]).expect("0..=2"), model: c[2] }).collect();
+            let ours = rans::encode(&cols, rows, &q);
+            assert_eq!(encode_residuals(&lib_cols, rows, &q).expect("encodable"), ours, "case {case}: streams differ");
+            assert_eq!(rans::decode(&cols, rows, &ours), Ok(q.clone()), "case {case}");
+            let mut back = Vec::new();
+            decode_residuals(&lib_cols, rows, &ours, 0, &mut back).expect("the library decodes the generator's stream");
+            assert_eq!(back, q, "case {case}");
+        }
     }
 }
