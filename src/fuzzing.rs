@@ -12,7 +12,7 @@
 //! | [`decode`] | no panic on any bytes; an accepted file has `n * M` finite values within the limits; `decode_into`, `read_header`, recovery mode and the validator agree with it |
 //! | [`stream_split`] | feeding the bytes in any pieces gives the same events and the same result (frames or error code and offset) as one whole buffer |
 //! | [`differential`] | the nom decoder and the binrw model give the same header, skeleton and frames bit for bit, or the same error code and offset |
-//! | [`structured`] | every synthesized valid model round-trips exactly; mutated ones never panic and the readers agree |
+//! | [`structured`] | every synthesized valid model (dense, sparse and predictive segments) round-trips exactly; mutated ones never panic and the readers agree |
 //! | [`encode`] | arbitrary small motions encode without panic into valid, self-consistent files that keep the goal's promise |
 //! | [`motion_text`] | arbitrary text into the ASF/AMC, BVH and BAP readers: no panic, well-formed motions, exact write/read round trips |
 //!
@@ -116,7 +116,17 @@ pub fn noise(seed: u64, len: usize) -> Vec<u8> {
 pub fn features(f: &SibFile) -> Vec<&'static str> {
     use crate::container::format::{CodingMode, Profile};
     let h = &f.header;
-    let checks: [(bool, &'static str); 16] = [
+    let bodies: Vec<(&[crate::container::predictive::ColumnCoding], &[i32])> = f
+        .segments
+        .iter()
+        .filter_map(|s| match &s.body {
+            crate::container::SegmentBody::Predictive { columns, residuals, .. } => Some((&columns[..], &residuals[..])),
+            _ => None,
+        })
+        .collect();
+    let long_escape = bodies.iter().any(|(_, q)| q.iter().any(|q| q.unsigned_abs() >= 1 << 16));
+    let model_zero = bodies.iter().any(|(c, _)| c.iter().any(|c| c.model == 0));
+    let checks: [(bool, &'static str); 20] = [
         (f.segments.iter().any(|s| s.mode() == CodingMode::Dense), "dense"),
         (f.segments.iter().any(|s| s.mode() == CodingMode::Sparse), "sparse"),
         (f.segments.iter().any(|s| s.anchor.is_some()), "anchor"),
@@ -133,6 +143,10 @@ pub fn features(f: &SibFile) -> Vec<&'static str> {
         (h.version_minor != 0, "minor-version"),
         (f.segments.iter().any(|s| s.table.is_empty()), "empty-table"),
         (f.segments.len() > 3, "many-segments"),
+        (f.segments.iter().any(|s| s.mode() == CodingMode::Predictive), "predictive"),
+        (f.segments.iter().any(|s| s.mode() == CodingMode::Predictive && s.anchor.is_some()), "predictive-anchor"),
+        (long_escape, "predictive-long-escape"),
+        (model_zero, "predictive-model-0"),
     ];
     checks.iter().filter(|c| c.0).map(|c| c.1).collect()
 }

@@ -332,6 +332,7 @@ fn bit_flips_with_recomputed_crcs_are_rejected_or_form_another_valid_file() {
 
 #[test]
 fn strict_and_recovery_agree_on_every_golden_file() {
+    let mut modes = std::collections::HashSet::new();
     for (name, bytes) in golden() {
         let s = decode(&bytes, strict()).unwrap();
         let l = decode(&bytes, lenient()).unwrap();
@@ -340,8 +341,11 @@ fn strict_and_recovery_agree_on_every_golden_file() {
         if name.starts_with("synth-") {
             assert_eq!(model.to_bytes_unchecked(), bytes, "{name}: synthesized files are canonical");
         }
-        // Each golden segment is one of the two modes; both occur across the set.
-        assert!(model.segments.iter().all(|s| matches!(s.mode(), CodingMode::Dense | CodingMode::Sparse)));
+        modes.extend(model.segments.iter().map(|s| s.mode()));
+    }
+    // Every coding mode of SIB 1.1 occurs across the golden set.
+    for mode in [CodingMode::Dense, CodingMode::Sparse, CodingMode::Predictive] {
+        assert!(modes.contains(&mode), "no golden file has a {mode:?} segment");
     }
 }
 

@@ -1,13 +1,17 @@
 //! Arbitrary *valid* SIB models, built from unstructured bytes.
 //!
 //! Used by the property tests (proptest supplies the bytes), the `structured` fuzz
-//! target (libFuzzer supplies them) and the conformance generator. Every model this
-//! returns must pass [`SibFile::write`]; values stay small so sums never overflow.
+//! target (libFuzzer supplies them) and the fuzz seeds ([`crate::fuzzing::golden_files`]).
+//! Every model this returns must pass [`SibFile::write`]; values stay small so sums
+//! never overflow. Segments are dense, sparse or (SIB 1.1) predictive: arbitrary
+//! column codings (every step code, predictor and model, model 0 included), float
+//! columns, and residuals from 0 up to escapes of 23 raw bits.
 
 use arbitrary::{Result, Unstructured};
 
 use super::format::{FileHeader, Profile};
 use super::model::{AncillaryChunk, Segment, SegmentBody, SibFile};
+use super::predictive::{ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT};
 use crate::motion::{Channel, ChannelKind, Convention, EulerOrder, FrameRate, Joint, Skeleton};
 
 fn small_f32(u: &mut Unstructured<'_>) -> Result<f32> {
@@ -55,10 +59,16 @@ pub fn arbitrary_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
     let mut segments = Vec::new();
     for s in 0..header.segment_count() {
         let rows = header.rows_of_segment(s);
-        let max_len = (1usize << index_bits).min(24);
+        let predictive = u.ratio(1, 4)?;
+        let max_len = if predictive { 0 } else { (1usize << index_bits).min(24) };
         let table_len = u.int_in_range(0..=max_len)?;
         let table = f32s(u, table_len)?;
         let anchor = if u.ratio(1, 3)? { Some(f32s(u, m)?) } else { None };
+        if predictive {
+            let body = arbitrary_predictive(u, rows, m, f)?;
+            segments.push(Segment { first_frame: 1 + (s * segment_frames as usize) as u32, rows: rows as u16, anchor, table, body });
+            continue;
+        }
         let index = |u: &mut Unstructured<'_>| -> Result<u16> { Ok(u.int_in_range(0..=table_len.saturating_sub(1))? as u16) };
         // Dense needs an entry for every index column; fall back to sparse without.
         let dense = u.ratio(1, 2)? && (table_len > 0 || f == m);
@@ -104,6 +114,47 @@ pub fn arbitrary_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
     // The canonical writer emits ancillary chunks by position; keep the model in that order.
     ancillary.sort_by_key(|a| a.after_segments);
     Ok(SibFile { header, skeleton, segments, ancillary })
+}
+
+/// A predictive (mode 2) body: `rows` rows of `m` coded columns, the first `f` floats.
+fn arbitrary_predictive(u: &mut Unstructured<'_>, rows: usize, m: usize, f: usize) -> Result<SegmentBody> {
+    let columns = (f..m)
+        .map(|_| {
+            Ok(ColumnCoding {
+                step_code: u.arbitrary()?,
+                predictor: *u.choose(&Predictor::ALL)?,
+                model: if u.ratio(1, 5)? { 0 } else { u.int_in_range(1..=(MODEL_COUNT - 1) as u8)? },
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let floats = f32s(u, rows * f)?;
+    let mut residuals = Vec::with_capacity(rows * columns.len());
+    for _ in 0..rows {
+        for c in &columns {
+            residuals.push(if c.model == 0 { 0 } else { arbitrary_residual(u)? });
+        }
+    }
+    Ok(SegmentBody::Predictive { columns, floats, residuals })
+}
+
+/// A residual: mostly 0 and small, sometimes a direct value up to 15, a short
+/// escape, or an escape of any class up to `MAX_ABS_RESIDUAL` (raw bits over 16).
+fn arbitrary_residual(u: &mut Unstructured<'_>) -> Result<i32> {
+    Ok(match u.int_in_range(0u8..=15)? {
+        0..=5 => 0,
+        6..=10 => u.int_in_range(-3..=3)?,
+        11 | 12 => u.int_in_range(-15..=15)?,
+        13 => u.int_in_range(-300..=300)?,
+        _ => {
+            let l = u.int_in_range(4u32..=23)?;
+            let a = ((1u32 << l) + u.int_in_range(0..=(1u32 << l) - 1)?).min(MAX_ABS_RESIDUAL) as i32;
+            if u.arbitrary()? {
+                -a
+            } else {
+                a
+            }
+        }
+    })
 }
 
 fn arbitrary_skeleton(u: &mut Unstructured<'_>, source_dofs: usize) -> Result<(Skeleton, Vec<u8>)> {
