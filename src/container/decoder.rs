@@ -16,7 +16,7 @@ use super::error::{err, ErrorCode, SibError};
 use super::format::*;
 use super::kernels;
 use super::limits::Limits;
-use super::predictive::{decode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
+use super::predictive::{decode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT, STREAM_HEAD};
 use super::skel::parse_skel;
 use crate::motion::{FrameRate, Skeleton};
 
@@ -613,9 +613,11 @@ impl Body {
         }
         decode_residuals(&columns, rows, stream, data_at + stream_at as u64, &mut self.residuals)?;
         let steps: Vec<f32> = columns.iter().map(|c| step_of_code(c.step_code)).collect();
+        // |q| < 2^24 and steps < 2^16 bound a row's change without a pass over the
+        // residuals; the pre-check in `decode_segment` still proves "no overflow" for any
+        // pose below ~1e26, so the dry run stays rare.
         let max_step = steps.iter().fold(0f32, |a, &b| a.max(b)) as f64;
-        let max_q = self.residuals.iter().fold(0u32, |a, &q| a.max(q.unsigned_abs())) as f64;
-        max_abs = max_abs.max(max_q * max_step);
+        max_abs = max_abs.max(MAX_ABS_RESIDUAL as f64 * max_step);
         let slopes = columns.iter().any(|c| c.predictor != Predictor::Previous);
         let mut groups: [Vec<(u16, f32, usize)>; 3] = Default::default();
         for (j, (col, &step)) in columns.iter().zip(&steps).enumerate() {

@@ -269,28 +269,30 @@ struct Coded<'m> {
 }
 
 /// Reads a predictive segment's stream: four states, then 16-bit words.
-struct StreamReader<'a> {
-    words: &'a [u8],
+struct StreamReader {
+    /// The words, decoded once from little-endian bytes (a copy of 2 bytes per word
+    /// makes the refill a single bounds check).
+    words: Vec<u16>,
     pos: usize,
     /// Set when a word was needed after the last one (spec R-PRED-7); decoding goes on
     /// with zeros so the hot loop has no early exit, and the caller reports it.
     short: bool,
 }
 
-impl StreamReader<'_> {
+impl StreamReader {
     /// `x < 2^16`: shift in the next word. Branch-free on the common path; the
     /// stream's end is a predictable branch.
     #[inline(always)]
     fn renorm(&mut self, x: u32) -> u32 {
         let need = x < STATE_LOW;
-        let w = match self.words.get(self.pos..self.pos + 2) {
-            Some(b) => u16::from_le_bytes([b[0], b[1]]) as u32,
+        let w = match self.words.get(self.pos) {
+            Some(&w) => w as u32,
             None => {
                 self.short |= need;
                 0
             }
         };
-        self.pos += 2 * need as usize;
+        self.pos += need as usize;
         if need {
             (x << 16) | w
         } else {
@@ -363,7 +365,7 @@ pub fn decode_residuals(columns: &[ColumnCoding], rows: usize, stream: &[u8], at
     }
     let words = &stream[STREAM_HEAD..];
     let words_at = at + STREAM_HEAD as u64;
-    let mut rd = StreamReader { words, pos: 0, short: false };
+    let mut rd = StreamReader { words: words.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect(), pos: 0, short: false };
     // Only the columns that code something (the others stay 0); the i-th of them uses
     // state i % 4, so groups of four run four independent chains held in registers.
     let plan: Vec<Coded> = columns
@@ -392,8 +394,8 @@ pub fn decode_residuals(columns: &[ColumnCoding], rows: usize, stream: &[u8], at
         }
     }
     let x = [x0, x1, x2, x3];
-    if rd.pos != words.len() {
-        return err(ErrorCode::BadStream, words_at + rd.pos as u64, format!("{} bytes of rANS stream left after the last residual", words.len() - rd.pos));
+    if 2 * rd.pos != words.len() {
+        return err(ErrorCode::BadStream, words_at + 2 * rd.pos as u64, format!("{} bytes of rANS stream left after the last residual", words.len() - 2 * rd.pos));
     }
     for (i, &s) in x.iter().enumerate() {
         if s != STATE_LOW {
