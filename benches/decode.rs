@@ -16,7 +16,9 @@
 //!   configuration of the "half of memcpy" target;
 //! - `35_01-dense-b8` and `35_01-sparse-b8`: CMU walk 35_01 from `../shared/corpus`
 //!   (skipped, with a message, when the corpus is absent), dense as above and sparse
-//!   (improved encoder, `K = 0.1`, the same `F` and `n_d`).
+//!   (improved encoder, `K = 0.1`, the same `F` and `n_d`);
+//! - `demo-predictive-1000x66` and `35_01-predictive`: SIB 1.1 predictive segments
+//!   (mode 2) under the predictive encoder's default goal, DEF <= 2 cm.
 //!
 //! The baseline stream of each group is the baseline at the SIB file's DEF
 //! (`sibap::evaluation::baseline_at_def`), so both decoders rebuild the same motion at
@@ -44,6 +46,16 @@ struct Case {
 
 fn case(name: &str, motion: &Motion, settings: Settings, k: f64, want: CodingMode) -> Case {
     let sib = encode(motion, &EncodeOptions::fixed(0, 120, k).with_settings(settings)).expect("encodable");
+    case_of(name, motion, sib, want)
+}
+
+/// SIB 1.1 predictive segments under the predictive encoder's default goal (DEF 2 cm).
+fn predictive_case(name: &str, motion: &Motion) -> Case {
+    let sib = sibap::codec::predictive::encode_predictive(motion, &Default::default()).expect("encodable");
+    case_of(name, motion, sib, CodingMode::Predictive)
+}
+
+fn case_of(name: &str, motion: &Motion, sib: sibap::codec::Encoded, want: CodingMode) -> Case {
     let modes: Vec<CodingMode> = sib.file.segments.iter().map(|s| s.mode()).collect();
     assert!(modes.iter().all(|&m| m == want), "{name}: expected every segment {want:?}, got {modes:?}");
     let reference = Reference::new(motion).expect("posable");
@@ -66,12 +78,14 @@ fn case(name: &str, motion: &Motion, settings: Settings, k: f64, want: CodingMod
 }
 
 fn cases() -> Vec<Case> {
-    let mut out = vec![case("demo-dense-b8-1000x66", &sibap::demo::walk_frames(1000), Settings::paper(), 0.0, CodingMode::Dense)];
+    let demo = sibap::demo::walk_frames(1000);
+    let mut out = vec![case("demo-dense-b8-1000x66", &demo, Settings::paper(), 0.0, CodingMode::Dense), predictive_case("demo-predictive-1000x66", &demo)];
     let clip = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus/amc/35_01.amc");
     match sibap::motion::load(&clip, None, None) {
         Ok(m) => {
             out.push(case("35_01-dense-b8", &m, Settings::paper(), 0.0, CodingMode::Dense));
             out.push(case("35_01-sparse-b8", &m, Settings::improved(), 0.1, CodingMode::Sparse));
+            out.push(predictive_case("35_01-predictive", &m));
         }
         Err(e) => eprintln!("SKIPPING the corpus groups: cannot read {} ({e}); the corpus lives in ../shared/corpus", clip.display()),
     }
