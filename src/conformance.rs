@@ -737,8 +737,8 @@ fn base_pred_fdf() -> Clip {
     Clip { head, skel: None, segs }
 }
 
-/// Three predicted columns, the third of model 0: rANS state 2 is never touched and
-/// state 3 belongs to no column. 9 frames, one segment of 8 rows.
+/// Three predicted columns, the third of model 0: only two columns code residuals,
+/// so rANS states 2 and 3 belong to no column. 9 frames, one segment of 8 rows.
 fn pred_three_columns() -> Clip {
     let head = pred_head(9, 3, vec![0, 1, 2], 0, 8, 0xA0);
     let cols = vec![[100, 2, 17], [110, 1, 100], [120, 0, 0]];
@@ -858,10 +858,24 @@ mod rans {
         Raw { st: usize, bits: u32, v: u32 },
     }
 
+    /// The state of each predicted column (spec 5.3.5): the columns whose model is
+    /// not 0, counted `i = 0, 1, ...` in increasing `j`, use state `i mod 4`.
+    pub fn states(cols: &[[u8; 3]]) -> Vec<usize> {
+        let mut i = 0;
+        cols.iter()
+            .map(|c| {
+                let st = i % 4;
+                i += (c[2] != 0) as usize;
+                st
+            })
+            .collect()
+    }
+
     /// The operations of a segment in decoding order (spec 5.3.5).
     fn ops(cols: &[[u8; 3]], rows: usize, q: &[i32]) -> Vec<Op> {
         let c = cols.len();
         assert_eq!(q.len(), rows * c);
+        let states = states(cols);
         let mut out = Vec::new();
         for r in 0..rows {
             for (j, col) in cols.iter().enumerate() {
@@ -870,7 +884,7 @@ mod rans {
                     assert_eq!(v, 0, "a column of model 0 codes no residual");
                     continue;
                 }
-                let st = j % 4;
+                let st = states[j];
                 let (s, l, raw) = symbol(v);
                 out.push(Op::Sym { st, model: col[2], s });
                 if l > 16 {
@@ -960,6 +974,7 @@ mod rans {
             renorm(x, pos)?;
             Ok(v)
         };
+        let states = states(cols);
         let mut out = Vec::with_capacity(rows * c);
         for _ in 0..rows {
             for (j, col) in cols.iter().enumerate() {
@@ -967,7 +982,7 @@ mod rans {
                     out.push(0);
                     continue;
                 }
-                let (m, st) = (model(col[2]), j % 4);
+                let (m, st) = (model(col[2]), states[j]);
                 let slot = x[st] & (SCALE - 1);
                 let s = (0..71).rev().find(|&s| m.cum[s] <= slot).expect("cum[0] = 0");
                 x[st] = m.f[s] * (x[st] >> 15) + slot - m.cum[s];
@@ -2715,10 +2730,11 @@ fn valid_predictive(b: &mut Builder) {
         let all: Vec<[u8; 3]> = clip.segs.iter().flat_map(|s| s.pred().cols.clone()).collect();
         assert!((0..3).all(|p| all.iter().any(|c| c[1] == p)), "every predictor");
         assert!(all.iter().any(|c| c[2] == 0) && all.iter().filter(|c| c[2] != 0).map(|c| c[2]).collect::<std::collections::BTreeSet<_>>().len() >= 5);
-        assert!((0..4).all(|st| clip.segs[0].pred().cols.iter().skip(st).step_by(4).any(|c| c[2] != 0)), "segment 0 uses every state");
+        assert!(clip.segs.iter().all(|s| s.pred().cols.iter().filter(|c| c[2] != 0).count() >= 4), "every segment uses every state");
+        assert!(clip.segs[0].pred().cols.iter().enumerate().any(|(j, c)| c[2] != 0 && rans::states(&clip.segs[0].pred().cols)[j] != j % 4), "rank is not j mod 4");
         b.valid(
             "v-pred-basic",
-            "three predictive segments (version 1.1): 7 predicted columns in shuffled order, one DOF uncoded, all three predictors, models 0, 1, 17, 33, 64, 120, 200 and 240, all four rANS states (state 2 unused in the third segment), direct residuals and short escapes",
+            "three predictive segments (version 1.1): 7 predicted columns in shuffled order, one DOF uncoded, all three predictors, models 0, 1, 17, 33, 64, 120, 200 and 240, model-0 columns between coded ones (so a column's rANS state, its rank among the coded columns mod 4, is not j mod 4), all four states, direct residuals and short escapes",
             &["R-SEG-3", "R-PRED-1", "R-PRED-2", "R-PRED-3", "R-PRED-4", "R-PRED-5", "R-PRED-6", "R-PRED-8", "R-DEC-1", "R-STREAM-1"],
             &clip,
         );
@@ -2805,7 +2821,7 @@ fn valid_predictive(b: &mut Builder) {
         let clip = pred_three_columns();
         b.valid(
             "v-pred-unused-states",
-            "three predicted columns, the third of model 0: rANS state 2 is never touched and state 3 belongs to no column; both are written as 2^16 and end there",
+            "three predicted columns, the third of model 0: two columns code residuals (states 0 and 1), states 2 and 3 belong to no column; both are written as 2^16 and end there",
             &["R-PRED-6", "R-PRED-8"],
             &clip,
         );
@@ -3261,7 +3277,7 @@ fn invalid_predictive(b: &mut Builder) {
         check(&g, 1, s, rans::Fail::StateLow(3));
         b.invalid_file(
             "x-stream-pred-unused-state-low",
-            "initial state 3, which no column uses (3 predicted columns), is 0: every initial state is checked",
+            "initial state 3, which no column uses (two columns code residuals), is 0: every initial state is checked",
             &["R-PRED-6"],
             &g,
             ErrorCode::BadStream,
@@ -3272,7 +3288,7 @@ fn invalid_predictive(b: &mut Builder) {
         check(&g, 1, s, rans::Fail::Final(2));
         b.invalid_file(
             "x-stream-pred-final-state-model-0",
-            "initial state 2 is 2^16 + 1; its only column has model 0 and touches nothing, so it ends there, not at 2^16",
+            "initial state 2 is 2^16 + 1; the third column has model 0 and touches nothing, so only states 0 and 1 are used and state 2 ends at 2^16 + 1",
             &["R-PRED-8"],
             &g,
             ErrorCode::BadStream,
