@@ -64,6 +64,8 @@ pub struct Summary {
     pub segments: usize,
     pub dense_segments: usize,
     pub sparse_segments: usize,
+    /// SIB 1.1 mode 2.
+    pub predictive_segments: usize,
     pub anchored_segments: usize,
     pub skeleton: bool,
     pub ancillary_chunks: usize,
@@ -97,7 +99,12 @@ pub const ISSUE_CODES: &[(&str, Severity, &str)] = &[
     ("I_DUPLICATE_TABLE_ENTRIES", Severity::Info, "a segment table holds the same value (bit pattern) more than once"),
     ("I_NO_SKELETON", Severity::Info, "no skel chunk: players and tools cannot pose the skeleton (spec 12: SHOULD write skel when known)"),
     ("I_UNKNOWN_ANCILLARY_CHUNK", Severity::Info, "an ancillary chunk this validator does not know was skipped"),
-    ("I_MINOR_VERSION", Severity::Info, "version_minor is newer than 1.0; the file is read as 1.0"),
+    ("I_MINOR_VERSION", Severity::Info, "version_minor is newer than 1.1; the file is read as 1.1"),
+    (
+        "W_PREDICTIVE_IN_1_0",
+        Severity::Warning,
+        "predictive (mode 2) segments in a file that says version 1.0: a 1.0 decoder rejects them (spec 11: SHOULD set version_minor >= 1)",
+    ),
     ("I_SUBNORMAL_VALUES", Severity::Info, "the file stores subnormal values: a decoder that flushes subnormals to zero is not bit-exact"),
     ("I_DOFS_WITHOUT_CHANNEL", Severity::Info, "the skeleton names no channel for some source DOFs"),
 ];
@@ -161,6 +168,7 @@ pub fn validate_with(bytes: &[u8], limits: &Limits) -> Report {
 fn summarise(file: &SibFile) -> Summary {
     let h = &file.header;
     let sparse = file.segments.iter().filter(|s| matches!(s.body, SegmentBody::Sparse { .. })).count();
+    let predictive = file.segments.iter().filter(|s| matches!(s.body, SegmentBody::Predictive { .. })).count();
     Summary {
         version: format!("1.{}", h.version_minor),
         profile: h.profile as u8,
@@ -171,8 +179,9 @@ fn summarise(file: &SibFile) -> Summary {
         index_bits: h.index_bits,
         segment_frames: h.segment_frames,
         segments: file.segments.len(),
-        dense_segments: file.segments.len() - sparse,
+        dense_segments: file.segments.len() - sparse - predictive,
         sparse_segments: sparse,
+        predictive_segments: predictive,
         anchored_segments: file.segments.iter().filter(|s| s.anchor.is_some()).count(),
         skeleton: file.skeleton.is_some(),
         ancillary_chunks: file.ancillary.len(),
@@ -189,8 +198,18 @@ fn advise(bytes: &[u8], file: &SibFile, frames: &[f32], limits: &Limits, issues:
     let src = h.source_dofs as usize;
     let mask_len = src.div_ceil(8);
 
-    if h.version_minor != 0 {
-        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.0; it is read as 1.0", h.version_minor)));
+    if h.version_minor > 1 {
+        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.1; it is read as 1.1", h.version_minor)));
+    }
+    if h.version_minor == 0 {
+        if let Some(s) = file.segments.iter().position(|s| matches!(s.body, SegmentBody::Predictive { .. })) {
+            issues.push(issue(
+                "W_PREDICTIVE_IN_1_0",
+                Severity::Warning,
+                head_at + 1,
+                format!("segment {s} is predictive (mode 2, SIB 1.1) but the file says version 1.0; a 1.0 decoder rejects it (set version_minor to 1)"),
+            ));
+        }
     }
     // Unknown ancillary chunks.
     for c in chunks.iter().skip(1) {

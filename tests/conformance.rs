@@ -353,6 +353,9 @@ fn validator_warnings_and_infos() {
     has("v-anc-case", "I_UNKNOWN_ANCILLARY_CHUNK");
     lacks("v-skel-bvh", "I_UNKNOWN_ANCILLARY_CHUNK");
     has("v-head-minor-255", "I_MINOR_VERSION");
+    lacks("v-pred-basic", "I_MINOR_VERSION");
+    has("v-pred-minor-0", "W_PREDICTIVE_IN_1_0");
+    lacks("v-pred-basic", "W_PREDICTIVE_IN_1_0");
     has("v-values-subnormal", "I_SUBNORMAL_VALUES");
     has("v-table-unused", "I_DUPLICATE_TABLE_ENTRIES");
     has("v-skel-one-frame", "I_DOFS_WITHOUT_CHANNEL");

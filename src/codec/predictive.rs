@@ -25,8 +25,7 @@ use crate::motion::Motion;
 use std::time::Instant;
 
 /// Segment length of the predictive encoder: 4 s at 120 fps. Longer segments share
-/// model bytes over more values; shorter ones adapt the models faster. (Below 512
-/// rows the decoder proves "no overflow" without a dry run, spec 5.3.2.)
+/// model bytes over more values; shorter ones adapt the models faster.
 pub const DEFAULT_SEGMENT_FRAMES: u16 = 480;
 /// The goal when none is given: DEF at most 2 cm (the v1 encoder's default goal lands
 /// at 1.4-3.8 cm on the CMU corpus, `docs/results.md`).

@@ -16,7 +16,7 @@ use super::error::{err, ErrorCode, SibError};
 use super::format::*;
 use super::kernels;
 use super::limits::Limits;
-use super::predictive::{decode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT, STREAM_HEAD};
+use super::predictive::{decode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
 use super::skel::parse_skel;
 use crate::motion::{FrameRate, Skeleton};
 
@@ -211,8 +211,6 @@ struct PredictivePlan {
     /// Per predictor (0 previous, 1 half slope, 2 slope), its columns as
     /// `(source DOF, step, predicted column j)`: a row runs three branch-free loops.
     groups: [Vec<(u16, f32, usize)>; 3],
-    /// Some column predicts with a slope, so values may grow quadratically over rows.
-    slopes: bool,
 }
 
 /// The decoding state after `HEAD`.
@@ -600,7 +598,7 @@ impl Body {
         }
         let floats_at = 3 * (m - f);
         let floats = &data[floats_at..floats_at + 4 * rows * f];
-        let mut max_abs = check_finite(floats, data_at + floats_at as u64, "float column")?;
+        let max_abs = check_finite(floats, data_at + floats_at as u64, "float column")?;
         let stream_at = floats_at + 4 * rows * f;
         let stream = &data[stream_at..];
         let ok = if has_stream(&columns) { stream.len() >= STREAM_HEAD && (stream.len() - STREAM_HEAD) % 2 == 0 } else { stream.is_empty() };
@@ -613,17 +611,13 @@ impl Body {
         }
         decode_residuals(&columns, rows, stream, data_at + stream_at as u64, &mut self.residuals)?;
         let steps: Vec<f32> = columns.iter().map(|c| step_of_code(c.step_code)).collect();
-        // |q| < 2^24 and steps < 2^16 bound a row's change without a pass over the
-        // residuals; the pre-check in `decode_segment` still proves "no overflow" for any
-        // pose below ~1e26, so the dry run stays rare.
-        let max_step = steps.iter().fold(0f32, |a, &b| a.max(b)) as f64;
-        max_abs = max_abs.max(MAX_ABS_RESIDUAL as f64 * max_step);
-        let slopes = columns.iter().any(|c| c.predictor != Predictor::Previous);
+        // Only the float columns count for the overflow pre-check: a predicted column
+        // cannot overflow (|q·step| < 2^41, spec 5.3.2).
         let mut groups: [Vec<(u16, f32, usize)>; 3] = Default::default();
         for (j, (col, &step)) in columns.iter().zip(&steps).enumerate() {
             groups[col.predictor as usize].push((h.column_order[f + j], step, j));
         }
-        Ok((PredictivePlan { groups, slopes }, max_abs))
+        Ok((PredictivePlan { groups }, max_abs))
     }
 
     fn load_table(&mut self, table: &[u8], width: usize) {
@@ -651,20 +645,9 @@ impl Body {
         // |pose| + rows * max|value| below f32::MAX proves it cannot; otherwise decode
         // once without output to find out.
         let max_pose = cols.iter().map(|&c| self.pose[c as usize].abs() as f64).fold(0.0, f64::max);
-        // A slope predictor integrates residuals twice: |v| <= |P| + (r+1)^2 max|q·step|,
-        // up to rounding, which the factor 2 covers for r <= 512 (spec 5.3.2, informative
-        // note); longer slope segments always take the dry run.
-        let reach = match &plan.predictive {
-            Some(pp) if pp.slopes => {
-                if plan.rows > 512 {
-                    f64::INFINITY
-                } else {
-                    2.0 * ((plan.rows + 1) as f64).powi(2)
-                }
-            }
-            _ => plan.rows as f64,
-        };
-        if max_pose + reach * plan.max_abs_value >= 1.0e38 || (reach.is_infinite() && plan.max_abs_value > 0.0) {
+        // (Mode 2: predicted columns cannot overflow, spec 5.3.2; `max_abs_value` holds
+        // the float columns only.)
+        if max_pose + plan.rows as f64 * plan.max_abs_value >= 1.0e38 {
             let mut scratch = std::mem::take(&mut self.scratch);
             scratch.clear();
             scratch.extend_from_slice(&self.pose);
