@@ -95,7 +95,7 @@ pub fn step_of_code(code: u8) -> f32 {
 
 /// The `step_code` whose step is nearest to `step` on a log scale (clamped to the range).
 pub fn code_of_step(step: f64) -> u8 {
-    if !(step > 0.0) {
+    if step.is_nan() || step <= 0.0 {
         return 0;
     }
     let c = ((step.log2() + 16.0) * 8.0).round();
@@ -133,7 +133,7 @@ const fn build_models() -> [[u16; SYMBOLS + 1]; MODEL_COUNT - 1] {
             w[0] = (1u64 << 24) << z >> 2;
             let mut s = 1;
             while s < SYMBOLS {
-                w[s] = if s <= 30 { direct[(s + 1) / 2] } else { class[(s - 31) / 2] };
+                w[s] = if s <= 30 { direct[s.div_ceil(2)] } else { class[(s - 31) / 2] };
                 s += 1;
             }
             let mut total = 0u64;
@@ -252,9 +252,9 @@ const fn build_search_start() -> [[u8; 128]; MODEL_COUNT - 1] {
 /// The residual of each direct symbol `0..=30` (spec 5.3.4): 0, -1, 1, -2, 2, ...
 const DIRECT_RESIDUAL: [i32; 31] = {
     let mut t = [0i32; 31];
-    let mut s = 1;
+    let mut s: usize = 1;
     while s < 31 {
-        let a = (s as i32 + 1) / 2;
+        let a = s.div_ceil(2) as i32;
         t[s] = if s % 2 == 1 { -a } else { a };
         s += 1;
     }
@@ -395,7 +395,11 @@ pub fn decode_residuals(columns: &[ColumnCoding], rows: usize, stream: &[u8], at
     }
     let x = [x0, x1, x2, x3];
     if 2 * rd.pos != words.len() {
-        return err(ErrorCode::BadStream, words_at + 2 * rd.pos as u64, format!("{} bytes of rANS stream left after the last residual", words.len() - 2 * rd.pos));
+        return err(
+            ErrorCode::BadStream,
+            words_at + 2 * rd.pos as u64,
+            format!("{} bytes of rANS stream left after the last residual", words.len() - 2 * rd.pos),
+        );
     }
     for (i, &s) in x.iter().enumerate() {
         if s != STATE_LOW {
