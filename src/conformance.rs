@@ -2731,7 +2731,10 @@ fn valid_predictive(b: &mut Builder) {
         assert!((0..3).all(|p| all.iter().any(|c| c[1] == p)), "every predictor");
         assert!(all.iter().any(|c| c[2] == 0) && all.iter().filter(|c| c[2] != 0).map(|c| c[2]).collect::<std::collections::BTreeSet<_>>().len() >= 5);
         assert!(clip.segs.iter().all(|s| s.pred().cols.iter().filter(|c| c[2] != 0).count() >= 4), "every segment uses every state");
-        assert!(clip.segs[0].pred().cols.iter().enumerate().any(|(j, c)| c[2] != 0 && rans::states(&clip.segs[0].pred().cols)[j] != j % 4), "rank is not j mod 4");
+        assert!(
+            clip.segs[0].pred().cols.iter().enumerate().any(|(j, c)| c[2] != 0 && rans::states(&clip.segs[0].pred().cols)[j] != j % 4),
+            "rank is not j mod 4"
+        );
         b.valid(
             "v-pred-basic",
             "three predictive segments (version 1.1): 7 predicted columns in shuffled order, one DOF uncoded, all three predictors, models 0, 1, 17, 33, 64, 120, 200 and 240, model-0 columns between coded ones (so a column's rANS state, its rank among the coded columns mod 4, is not j mod 4), all four states, direct residuals and short escapes",
@@ -3460,6 +3463,23 @@ const CORPUS: &[CorpusSpec] = &[
     ),
 ];
 
+/// ", anchor every N" for a vector's origin, or nothing.
+fn anchor_note(anchor_every: Option<u32>) -> String {
+    anchor_every.map_or(String::new(), |a| format!(", anchor every {a}"))
+}
+
+/// A valid vector made by encoding the first `frames` frames of a corpus clip.
+fn corpus_vector(name: &str, exercises: &str, cl: &[&str], enc: crate::codec::Encoded, file: &str, frames: usize, origin: &str) -> Vector {
+    Vector {
+        name: name.into(),
+        exercises: exercises.into(),
+        clauses: clauses(cl),
+        expect: Expect::Decode { frames: enc.decoded.clone(), frame_count: enc.file.header.frame_count, source_dofs: enc.file.header.source_dofs },
+        bytes: enc.bytes,
+        origin: format!("corpus: {file}, frames 0..{frames}, {origin}"),
+    }
+}
+
 /// The vectors made from real corpus motions through the reference encoder
 /// ([`crate::codec::encode`] with fixed parameters). They need the corpus
 /// (`../shared/corpus` from the repository root) to be rebuilt, but not to be
@@ -3478,17 +3498,8 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
         let mut opts = EncodeOptions::fixed(fdf, nd, DEFAULT_K);
         opts.settings.anchor_every = anchor_every;
         let enc = encode(&motion, &opts).map_err(|e| format!("{name}: encoding {file}: {e}"))?;
-        out.push(Vector {
-            name: name.into(),
-            exercises: exercises.into(),
-            clauses: clauses(cl),
-            expect: Expect::Decode { frames: enc.decoded.clone(), frame_count: enc.file.header.frame_count, source_dofs: enc.file.header.source_dofs },
-            bytes: enc.bytes,
-            origin: format!(
-                "corpus: {file}, frames 0..{frames}, reference encoder (improved, b = 8, K = {DEFAULT_K}, F = {fdf}, n_d = {nd}{})",
-                anchor_every.map_or(String::new(), |a| format!(", anchor every {a}"))
-            ),
-        });
+        let origin = format!("reference encoder (improved, b = 8, K = {DEFAULT_K}, F = {fdf}, n_d = {nd}{})", anchor_note(anchor_every));
+        out.push(corpus_vector(name, exercises, cl, enc, file, frames, &origin));
     }
     for &(name, file, asf, frames, nd, anchor_every, exercises, cl) in CORPUS_PREDICTIVE {
         use crate::codec::predictive::{encode_predictive, PredictiveOptions};
@@ -3502,17 +3513,8 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
         if !modes.iter().all(|&m| m == crate::container::format::CodingMode::Predictive) {
             return Err(format!("{name}: the predictive encoder wrote segments of modes {modes:?}"));
         }
-        out.push(Vector {
-            name: name.into(),
-            exercises: exercises.into(),
-            clauses: clauses(cl),
-            expect: Expect::Decode { frames: enc.decoded.clone(), frame_count: enc.file.header.frame_count, source_dofs: enc.file.header.source_dofs },
-            bytes: enc.bytes,
-            origin: format!(
-                "corpus: {file}, frames 0..{frames}, predictive encoder (default goal, n_d = {nd}{})",
-                anchor_every.map_or(String::new(), |a| format!(", anchor every {a}"))
-            ),
-        });
+        let origin = format!("predictive encoder (default goal, n_d = {nd}{})", anchor_note(anchor_every));
+        out.push(corpus_vector(name, exercises, cl, enc, file, frames, &origin));
     }
     Ok(out)
 }

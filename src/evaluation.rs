@@ -589,43 +589,34 @@ pub fn compare_motion(motion: &Motion, opts: &CompareOptions) -> Result<ClipComp
             skel_bytes: skel_chunk_bytes(&sib),
         });
         let base = baseline_at_def(motion, &reference, sib.report.def);
-        let (def, max_error) = def_and_max(&base.report);
-        let ns = match opts.timing {
-            Some(b) => Some(time_baseline_decode(&base.encoded.bytes, b)?),
-            None => None,
-        };
-        codecs.push(CodecResult {
-            kind: CodecKind::Baseline(variant),
-            bytes: base.encoded.bytes.len() as u64,
-            def,
-            max_error,
-            params: format!("step={}", base.global_step),
-            encode_seconds: base.seconds,
-            decode_ns_per_frame: ns,
-            energy_mj: paper_energies_mj(base.encoded.bytes.len() as u64, duration),
-            skel_bytes: 0,
-        });
+        codecs.push(baseline_row(CodecKind::Baseline(variant), &base, "", opts, duration)?);
         if variant == SibVariant::Predictive {
             let lever = baseline_at_def_scaled(motion, &reference, sib.report.def, lever_scales(motion));
-            let (def, max_error) = def_and_max(&lever.report);
-            let ns = match opts.timing {
-                Some(b) => Some(time_baseline_decode(&lever.encoded.bytes, b)?),
-                None => None,
-            };
-            codecs.push(CodecResult {
-                kind: CodecKind::BaselineLever,
-                bytes: lever.encoded.bytes.len() as u64,
-                def,
-                max_error,
-                params: format!("step={} lever", lever.global_step),
-                encode_seconds: lever.seconds,
-                decode_ns_per_frame: ns,
-                energy_mj: paper_energies_mj(lever.encoded.bytes.len() as u64, duration),
-                skel_bytes: 0,
-            });
+            codecs.push(baseline_row(CodecKind::BaselineLever, &lever, " lever", opts, duration)?);
         }
     }
     Ok(ClipComparison { name: clip_name(motion), frames, dofs, fps: motion.frame_rate.fps(), duration_s: duration, unit, raw_bytes, codecs })
+}
+
+/// The comparison row of a matched baseline stream (timed when `opts` says so).
+fn baseline_row(kind: CodecKind, m: &BaselineMatch, note: &str, opts: &CompareOptions, duration: f64) -> Result<CodecResult, EvalError> {
+    let (def, max_error) = def_and_max(&m.report);
+    let decode_ns_per_frame = match opts.timing {
+        Some(b) => Some(time_baseline_decode(&m.encoded.bytes, b)?),
+        None => None,
+    };
+    let bytes = m.encoded.bytes.len() as u64;
+    Ok(CodecResult {
+        kind,
+        bytes,
+        def,
+        max_error,
+        params: format!("step={}{note}", m.global_step),
+        encode_seconds: m.seconds,
+        decode_ns_per_frame,
+        energy_mj: paper_energies_mj(bytes, duration),
+        skel_bytes: 0,
+    })
 }
 
 /// Every `factor`-th frame of `motion` (frame rate divided accordingly), e.g. 4 to
@@ -698,28 +689,14 @@ pub fn rd_sweep(motion: &Motion, variants: &[SibVariant], def_targets: &[f64]) -
         }
     }
     let lever = variants.contains(&SibVariant::Predictive).then(|| lever_scales(motion));
+    let point = |codec: &str, m: &BaselineMatch, note: &str, target: f64| {
+        let (def, max_error) = def_and_max(&m.report);
+        RdPoint { codec: codec.into(), bytes: m.encoded.bytes.len() as u64, def, max_error, target, params: format!("step={}{note}", m.global_step) }
+    };
     for &target in def_targets {
-        let base = baseline_at_def(motion, &reference, target / scale);
-        let (def, max_error) = def_and_max(&base.report);
-        points.push(RdPoint {
-            codec: "baseline".into(),
-            bytes: base.encoded.bytes.len() as u64,
-            def,
-            max_error,
-            target,
-            params: format!("step={}", base.global_step),
-        });
+        points.push(point("baseline", &baseline_at_def(motion, &reference, target / scale), "", target));
         if let Some(scales) = &lever {
-            let base = baseline_at_def_scaled(motion, &reference, target / scale, scales.clone());
-            let (def, max_error) = def_and_max(&base.report);
-            points.push(RdPoint {
-                codec: "baseline-lever".into(),
-                bytes: base.encoded.bytes.len() as u64,
-                def,
-                max_error,
-                target,
-                params: format!("step={} lever", base.global_step),
-            });
+            points.push(point("baseline-lever", &baseline_at_def_scaled(motion, &reference, target / scale, scales.clone()), " lever", target));
         }
     }
     Ok(points)

@@ -296,6 +296,38 @@ pub fn predicted_size(file: &SibFile) -> u64 {
     (FILE_CONSTANT + m_src.div_ceil(8) + 2 * h.coded_dofs() + 4 * m_src + skel + segs) as u64
 }
 
+/// Decoded frames (`n * M`, source DOF order) in the motion's column layout.
+fn motion_layout(prep: &prep::Prepared, motion_dofs: usize, decoded: &[f32]) -> Vec<f32> {
+    let big_m = prep.source_dofs;
+    let mut out = vec![0f32; prep.n * motion_dofs];
+    for i in 0..prep.n {
+        for (c, &s) in prep.source_of_motion.iter().enumerate() {
+            out[i * motion_dofs + c] = decoded[i * big_m + s];
+        }
+    }
+    out
+}
+
+/// The options both encoders share: `--nd` and `--anchor-every` are at least 1.
+fn check_segment_options(segment_frames: Option<u16>, anchor_every: Option<u32>) -> Result<(), EncodeError> {
+    if segment_frames == Some(0) {
+        return Err(EncodeError::Options("--nd must be at least 1".into()));
+    }
+    if anchor_every == Some(0) {
+        return Err(EncodeError::Options("--anchor-every must be at least 1".into()));
+    }
+    Ok(())
+}
+
+/// An error bound (`--max-def-cm`, `--max-error-cm`) is a finite number >= 0.
+fn check_bound(x: f64) -> Result<(), EncodeError> {
+    if x >= 0.0 && x.is_finite() {
+        Ok(())
+    } else {
+        Err(EncodeError::Options(format!("the error bound {x} must be a number >= 0")))
+    }
+}
+
 /// Encode `motion` (see the module documentation and `docs/encoder.md`).
 pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeError> {
     let start = Instant::now();
@@ -308,12 +340,7 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
             return Err(EncodeError::Options(format!("--k {k} must be a finite number >= 0")));
         }
     }
-    if opts.segment_frames == Some(0) {
-        return Err(EncodeError::Options("--nd must be at least 1".into()));
-    }
-    if settings.anchor_every == Some(0) {
-        return Err(EncodeError::Options("--anchor-every must be at least 1".into()));
-    }
+    check_segment_options(opts.segment_frames, settings.anchor_every)?;
     if let Some(r) = settings.rqt {
         if !(r > 0.0 && r.is_finite()) {
             return Err(EncodeError::Options(format!("--rqt {r} must be a positive number")));
@@ -323,9 +350,7 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
         Some(Goal::MinMerit { max_ratio }) if !(max_ratio > 0.0) => {
             return Err(EncodeError::Options(format!("--max-ratio {max_ratio} must be a positive number")))
         }
-        Some(Goal::MaxDefCm(x)) | Some(Goal::MaxErrorCm(x)) if !(x >= 0.0 && x.is_finite()) => {
-            return Err(EncodeError::Options(format!("the error bound {x} must be a number >= 0")))
-        }
+        Some(Goal::MaxDefCm(x)) | Some(Goal::MaxErrorCm(x)) => check_bound(x)?,
         None if opts.fdf.is_none() || opts.segment_frames.is_none() => {
             return Err(EncodeError::Options("fixed parameters need both --fdf and --nd (or give a search goal)".into()))
         }
@@ -458,14 +483,7 @@ fn build(
     let file = SibFile { header: head, skeleton, segments, ancillary: Vec::new() };
     let bytes = file.write()?;
     let decoded = file.frames();
-    let md = motion.dof_count();
-    let big_m = prep.source_dofs;
-    let mut decoded_motion = vec![0f32; prep.n * md];
-    for i in 0..prep.n {
-        for (c, &s) in prep.source_of_motion.iter().enumerate() {
-            decoded_motion[i * md + c] = decoded[i * big_m + s];
-        }
-    }
+    let decoded_motion = motion_layout(prep, motion.dof_count(), &decoded);
     let report = reference.measure(&decoded_motion);
     let f = fdf as usize;
     let zeros: usize =

@@ -208,15 +208,8 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         Goal::MaxDefCm(x) | Goal::MaxErrorCm(x) => x,
         Goal::MinMerit { .. } => return Err(EncodeError::Options("--predictive takes --max-def-cm or --max-error-cm, not --max-ratio".into())),
     };
-    if !(bound >= 0.0 && bound.is_finite()) {
-        return Err(EncodeError::Options(format!("the error bound {bound} must be a number >= 0")));
-    }
-    if opts.segment_frames == 0 {
-        return Err(EncodeError::Options("--nd must be at least 1".into()));
-    }
-    if opts.anchor_every == Some(0) {
-        return Err(EncodeError::Options("--anchor-every must be at least 1".into()));
-    }
+    super::check_bound(bound)?;
+    super::check_segment_options(Some(opts.segment_frames), opts.anchor_every)?;
     if let Some(g) = opts.global_step {
         if !(g > 0.0 && g.is_finite()) {
             return Err(EncodeError::Options(format!("the global step {g} must be a positive number")));
@@ -301,13 +294,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     let bytes = file.write()?;
     let decoded = file.frames();
     let md = motion.dof_count();
-    let big_m = prep.source_dofs;
-    let mut decoded_motion = vec![0f32; prep.n * md];
-    for i in 0..prep.n {
-        for (c, &s) in prep.source_of_motion.iter().enumerate() {
-            decoded_motion[i * md + c] = decoded[i * big_m + s];
-        }
-    }
+    let decoded_motion = super::motion_layout(&prep, md, &decoded);
     if decoded_motion.iter().zip(&coding.decoded_motion).any(|(a, b)| a.to_bits() != b.to_bits()) {
         return Err(EncodeError::Input("internal error: the predictive encoder's reconstruction differs from the decoder's".into()));
     }

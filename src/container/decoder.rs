@@ -1234,19 +1234,8 @@ mod kernel_tests {
         }
     }
 
-    /// Rewrite every chunk CRC so damage inside a payload passes the CRC check.
-    fn fix_crcs(bytes: &mut [u8]) {
-        let mut at = 8;
-        while at + 12 <= bytes.len() {
-            let len = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
-            if at + 12 + len > bytes.len() {
-                break;
-            }
-            let crc = crc32fast::hash(&bytes[at + 4..at + 8 + len]);
-            bytes[at + 8 + len..at + 12 + len].copy_from_slice(&crc.to_le_bytes());
-            at += 12 + len;
-        }
-    }
+    /// Damage inside a payload passes the CRC check once the CRCs are rewritten.
+    use crate::fuzzing::fix_crcs;
 
     struct Rng(u64);
     impl Rng {
