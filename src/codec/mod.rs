@@ -24,6 +24,10 @@
 //! 5. `assemble`: exact sizes, dense or sparse per segment, the [`SibFile`].
 //! 6. [`search`]: `(K, F, n_d)` by branch and bound on exact sizes and rigorous error
 //!    bounds ([`bounds`]), equal to exhaustive search.
+//!
+//! [`predictive`] is the encoder of SIB 1.1's predictive segments (mode 2, spec 5.3):
+//! lever-weighted uniform closed-loop quantization with per-column prediction and
+//! static-model rANS, ~2.5x smaller than the v1.0 modes at the same error.
 
 mod assemble;
 pub mod bounds;

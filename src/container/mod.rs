@@ -6,6 +6,8 @@
 //!   canonical writer (one model, one byte sequence).
 //! - [`format`]: constants, the validated [`FileHeader`], size formulas.
 //! - [`error`] and [`limits`]: stable error codes and resource limits.
+//! - [`predictive`]: SIB 1.1 coding mode 2 (models, rANS, reconstruction), shared by
+//!   both readers and the encoder.
 //!
 //! ```
 //! use sibap::container::{decode, DecoderOptions, FileHeader, Profile, Segment, SegmentBody, SibFile};
