@@ -766,6 +766,11 @@ pub fn encode(data: &[u8]) {
     let Ok(motion) = arbitrary_motion(&mut u) else { return };
     let (frames, dofs) = (motion.frame_count(), motion.dof_count());
     let Ok(opts) = arbitrary_encode_options(&mut u, frames.max(1), dofs) else { return };
+    // The bytes after the v1 options choose the SIB 1.1 predictive encoder's options
+    // (after, so that older inputs still drive the v1 encoder exactly as they did).
+    if let Ok(p) = arbitrary_predictive_options(&mut u, frames.max(1)) {
+        encode_predictive_checks(&motion, &p);
+    }
     let out = match crate::codec::encode(&motion, &opts) {
         Ok(out) => out,
         Err(EncodeError::Container(e)) => panic!("the encoder built an invalid file: {e}"),
@@ -805,6 +810,67 @@ pub fn encode(data: &[u8]) {
         let pruned = crate::codec::encode(&motion, &crate::codec::EncodeOptions { search: SearchMode::Pruned, ..opts.clone() })
             .unwrap_or_else(|e| panic!("{what}: the pruned search fails where the exhaustive one succeeds: {e}"));
         assert_eq!(pruned.bytes.len(), out.bytes.len(), "{what}: pruned and exhaustive searches find different sizes");
+    }
+}
+
+/// Arbitrary options of the predictive encoder (SIB 1.1 mode 2).
+pub fn arbitrary_predictive_options(u: &mut Unstructured<'_>, frames: usize) -> arbitrary::Result<crate::codec::predictive::PredictiveOptions> {
+    use crate::codec::Goal;
+    let goal = match u.int_in_range(0u8..=3)? {
+        0 => None,
+        1 => Some(Goal::MaxDefCm(*u.choose(&[0.0, 0.001, 0.1, 1.0, 25.0])?)),
+        2 => Some(Goal::MaxErrorCm(*u.choose(&[0.0, 0.001, 0.1, 1.0, 25.0])?)),
+        _ => Some(Goal::MinMerit { max_ratio: 1.0 }),
+    };
+    let global_step = if u.ratio(1, 5)? { Some(*u.choose(&[1e-6, 0.01, 1.0, 100.0])?) } else { None };
+    let segment_frames = if u.ratio(1, 2)? { crate::codec::predictive::DEFAULT_SEGMENT_FRAMES } else { u.int_in_range(1..=frames as u16 + 1)? };
+    let anchor_every = if u.ratio(1, 4)? { Some(u.int_in_range(1..=4)?) } else { None };
+    Ok(crate::codec::predictive::PredictiveOptions { goal, global_step, segment_frames, anchor_every })
+}
+
+/// The predictive encoder on one motion: it must not panic or build an invalid file;
+/// a file it returns is canonical, of its predicted size, declares 1.1, decodes bit
+/// for bit to the encoder's reconstruction (whole and in 7-byte pieces) and meets the
+/// error bound it was given. Option, input and infeasibility errors are fine.
+pub fn encode_predictive_checks(motion: &crate::motion::Motion, p: &crate::codec::predictive::PredictiveOptions) {
+    use crate::codec::{EncodeError, Goal};
+    let out = match crate::codec::predictive::encode_predictive(motion, p) {
+        Ok(out) => out,
+        Err(EncodeError::Container(e)) => panic!("the predictive encoder built an invalid file: {e}"),
+        Err(EncodeError::Input(e)) if e.contains("internal error") => panic!("{e}"),
+        Err(_) => return,
+    };
+    let what = format!("{p:?}");
+    assert_eq!(out.file.write().as_deref().map_err(|e| e.to_string()), Ok(&out.bytes[..]), "{what}: bytes are not the model's canonical bytes");
+    assert_eq!(out.bytes.len() as u64, crate::codec::predicted_size(&out.file), "{what}: size differs from the prediction");
+    if !out.file.segments.is_empty() {
+        assert_eq!(out.file.header.version_minor, 1, "{what}: a file with mode-2 segments says 1.1");
+    }
+    let d = crate::container::decode(&out.bytes, DecoderOptions::default()).unwrap_or_else(|e| panic!("{what}: the encoding does not decode: {e}"));
+    assert!(bits(&d.frames) == bits(&out.decoded), "{what}: the decoder's frames differ from the encoder's reconstruction");
+    let mut dec = StreamDecoder::new(DecoderOptions::default());
+    let mut streamed = Vec::new();
+    for piece in out.bytes.chunks(7) {
+        dec.feed(piece, &mut |ev| {
+            if let Event::Frame { values, .. } = ev {
+                streamed.extend_from_slice(values)
+            }
+        })
+        .unwrap_or_else(|e| panic!("{what}: streaming decode fails: {e}"));
+    }
+    dec.finish().unwrap_or_else(|e| panic!("{what}: streaming decode fails: {e}"));
+    assert!(bits(&streamed) == bits(&out.decoded), "{what}: streaming and whole-file decoding differ");
+    assert!(out.decoded_motion.iter().all(|v| v.is_finite()), "{what}: a decoded value is not finite");
+    let r = &out.report;
+    let tol = |x: f64| x + 1e-9 * x.abs().max(1.0);
+    if p.global_step.is_none() {
+        match p.goal.unwrap_or(Goal::MaxDefCm(crate::codec::predictive::DEFAULT_DEF_CM)) {
+            Goal::MaxDefCm(x) => assert!(r.def_cm.unwrap_or(r.def) <= tol(x), "{what}: DEF {} over {x}", r.def_cm.unwrap_or(r.def)),
+            Goal::MaxErrorCm(x) => {
+                assert!(r.max_error_cm.unwrap_or(r.max_error) <= tol(x), "{what}: largest error {} over {x}", r.max_error_cm.unwrap_or(r.max_error))
+            }
+            Goal::MinMerit { .. } => panic!("{what}: MinMerit must be refused"),
+        }
     }
 }
 
