@@ -137,8 +137,6 @@ pub enum SibVariant {
 
 impl SibVariant {
     pub const ALL: [SibVariant; 4] = [SibVariant::Indexed, SibVariant::SparsePaper, SibVariant::SparseImproved, SibVariant::Predictive];
-    /// The SIB v1.0 variants (table-index modes 0 and 1), the paper's format.
-    pub const V1: [SibVariant; 3] = [SibVariant::Indexed, SibVariant::SparsePaper, SibVariant::SparseImproved];
 
     /// Short machine name (CSV, command line).
     pub fn key(self) -> &'static str {

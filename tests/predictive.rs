@@ -8,7 +8,7 @@ use proptest::prelude::*;
 use sibap::codec::predictive::{encode_predictive, PredictiveOptions, DEFAULT_DEF_CM};
 use sibap::codec::{encode, EncodeOptions, Goal};
 use sibap::container::format::{self, CodingMode, FileHeader, Profile};
-use sibap::container::predictive::{decode_residuals, encode_residuals, ColumnCoding, Predictor, MODEL_COUNT, STATE_LOW, STREAM_HEAD};
+use sibap::container::predictive::{decode_residuals, encode_residuals, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
 use sibap::container::{decode, DecoderOptions, ErrorCode, Event, Segment, SegmentBody, SibFile, StreamDecoder};
 use sibap::motion::FrameRate;
 
@@ -226,7 +226,6 @@ proptest! {
                 Ok(()) => prop_assert_ne!(&back, &residuals, "a changed stream decoded to the same residuals"),
             }
         }
-        let _ = STATE_LOW;
     }
 }
 

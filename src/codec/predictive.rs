@@ -18,7 +18,7 @@
 use super::prep::Prepared;
 use super::{skel_for_file, EncodeError, Encoded, Goal, LoopMode, Params, Settings, Stats, Variant};
 use crate::container::format::VERSION_MINOR_PREDICTIVE;
-use crate::container::predictive::{code_of_step, cost_bits, step_of_code, symbol_of, ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT, SYMBOLS};
+use crate::container::predictive::{code_length_bits, code_of_step, step_of_code, symbol_of, ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT, SYMBOLS};
 use crate::container::{FileHeader, Segment, SegmentBody, SibFile};
 use crate::metrics::{ErrorReport, Reference};
 use crate::motion::Motion;
@@ -98,19 +98,7 @@ fn histogram(q: &[i32]) -> ([u32; SYMBOLS], f64) {
 /// Code length in bits of every symbol under every model, `-log2(f / 2^15)`.
 fn code_lengths() -> &'static [[f32; SYMBOLS]] {
     static TABLE: std::sync::OnceLock<Vec<[f32; SYMBOLS]>> = std::sync::OnceLock::new();
-    TABLE.get_or_init(|| {
-        (1..MODEL_COUNT as u8)
-            .map(|id| {
-                let mut one = [0u32; SYMBOLS];
-                std::array::from_fn(|s| {
-                    one[s] = 1;
-                    let b = cost_bits(id, &one) as f32;
-                    one[s] = 0;
-                    b
-                })
-            })
-            .collect()
-    })
+    TABLE.get_or_init(|| (1..MODEL_COUNT as u8).map(|id| std::array::from_fn(|s| code_length_bits(id, s) as f32)).collect())
 }
 
 /// The model (1-based id) that codes `counts` in the fewest bits, and those bits.

@@ -495,19 +495,11 @@ pub fn encode_residuals(columns: &[ColumnCoding], rows: usize, residuals: &[i32]
     Ok(out)
 }
 
-/// Exact cost in bits of coding `counts` (a histogram over the symbols) with model `id`
-/// (1-based), plus the raw bits; an estimate of the stream length the encoder uses to
-/// choose models.
-pub fn cost_bits(id: u8, counts: &[u32; SYMBOLS]) -> f64 {
-    let cum = &MODELS[id as usize - 1];
-    let mut bits = 0.0;
-    for (s, &n) in counts.iter().enumerate() {
-        if n > 0 {
-            let f = (cum[s + 1] - cum[s]) as f64;
-            bits += n as f64 * (PROB_BITS as f64 - f.log2());
-        }
-    }
-    bits
+/// Code length in bits of symbol `s` under model `id` (1-based): `15 - log2 f`, what
+/// the rANS stream spends on it (to within a fraction of a bit over a segment). The
+/// encoder chooses models by it.
+pub fn code_length_bits(id: u8, s: usize) -> f64 {
+    PROB_BITS as f64 - (frequency(id, s) as f64).log2()
 }
 
 /// Rebuild one row of a predictive segment: for each coded column `j >= F`,
@@ -541,8 +533,6 @@ mod tests {
         let spec = include_str!("../../spec/SIB.md");
         let want = format!("is `0x{:08X}`", models_crc());
         assert!(spec.contains(&want), "spec/SIB.md 5.3.3 must publish the models' CRC-32: {want}");
-        // Spot values, so a change of the generator is visible in review.
-        assert_eq!(MODELS[0][1], frequency(1, 0) as u16);
     }
 
     #[test]

@@ -99,9 +99,7 @@ impl CodecArgs {
                 segment_frames: self.nd.unwrap_or(codec::predictive::DEFAULT_SEGMENT_FRAMES),
                 anchor_every: self.anchor_every,
             };
-            let mut v1 = self.v1_options()?;
-            v1.goal = goal.or(Some(Goal::MaxDefCm(codec::predictive::DEFAULT_DEF_CM)));
-            return Ok(Job { v1, predictive: Some(p) });
+            return Ok(Job { v1: self.v1_options()?, predictive: Some(p) });
         }
         Ok(Job { v1: self.v1_options()?, predictive: None })
     }
@@ -257,11 +255,11 @@ fn report_of(name: &str, motion: &Motion, e: &Encoded, output: Option<&Path>) ->
 
 fn goal_text(job: &Job) -> String {
     let o = &job.v1;
-    if job.predictive.is_some() {
-        return match o.goal {
-            Some(Goal::MaxErrorCm(x)) => format!("predictive: largest steps with max error <= {x}"),
-            Some(Goal::MaxDefCm(x)) => format!("predictive: largest steps with DEF <= {x}"),
-            _ => "predictive".into(),
+    if let Some(p) = &job.predictive {
+        return match p.goal.unwrap_or(Goal::MaxDefCm(codec::predictive::DEFAULT_DEF_CM)) {
+            Goal::MaxErrorCm(x) => format!("predictive: largest steps with max error <= {x}"),
+            Goal::MaxDefCm(x) => format!("predictive: largest steps with DEF <= {x}"),
+            Goal::MinMerit { .. } => "predictive".into(),
         };
     }
     match o.goal {
