@@ -492,16 +492,15 @@ type Sink<'s> = dyn FnMut(Event<'_>) + 's;
 /// `Event::Lost`; into `direct` ([`decode_into`]), they repeat the last frame output,
 /// which is the one before `first_frame` (frames are reconstructed in order, and a
 /// segment is output whole or not at all).
+/// The event is sent in both cases, so that [`decode_into`] can report the ranges.
 fn lost(sink: &mut Sink<'_>, direct: Option<&mut [f32]>, m: usize, first_frame: u32, count: u32) {
-    match direct {
-        Some(out) => {
-            let last = first_frame as usize - 1;
-            for i in first_frame as usize..(first_frame + count) as usize {
-                out.copy_within(last * m..(last + 1) * m, i * m);
-            }
+    if let Some(out) = direct {
+        let last = first_frame as usize - 1;
+        for i in first_frame as usize..(first_frame + count) as usize {
+            out.copy_within(last * m..(last + 1) * m, i * m);
         }
-        None => sink(Event::Lost { first_frame, count }),
     }
+    sink(Event::Lost { first_frame, count });
 }
 
 impl Machine {
@@ -1287,6 +1286,9 @@ pub struct StreamDecoder {
     held: bool,
     /// Pull mode: the skeleton of the `skel` chunk, kept to be lent out.
     skeleton: Option<(Skeleton, Vec<u8>)>,
+    /// Frames `0..k` were reconstructed (output, or written into the buffer of
+    /// [`decode_into`]) when the decoder failed: what [`Recovery::Salvage`] keeps.
+    reconstructed_at_failure: u32,
 }
 
 /// What [`StreamDecoder::update`] completed.
@@ -1333,6 +1335,7 @@ impl StreamDecoder {
             units: VecDeque::new(),
             held: false,
             skeleton: None,
+            reconstructed_at_failure: 0,
         }
     }
 
@@ -1386,7 +1389,7 @@ impl StreamDecoder {
             Ok(used) => Ok((used, self.next_unit())),
             Err(e) => {
                 self.units.clear();
-                self.machine.state = State::Failed(e.clone());
+                self.fail(e.clone());
                 Err(e)
             }
         }
@@ -1413,9 +1416,18 @@ impl StreamDecoder {
         }
         let result = self.feed_inner(&mut data, sink, direct);
         if let Err(e) = &result {
-            self.machine.state = State::Failed(e.clone());
+            self.fail(e.clone());
         }
         result
+    }
+
+    /// Enter the failed state, noting how many frames were reconstructed before.
+    fn fail(&mut self, e: SibError) {
+        if let State::Body(b) = &self.machine.state {
+            // Frames from a pending lost range on were never written.
+            self.reconstructed_at_failure = b.lost_from.unwrap_or(b.next_frame);
+        }
+        self.machine.state = State::Failed(e);
     }
 
     /// Signal the end of input: fails with `TRUNCATED` unless `DONE` was read.
@@ -1426,7 +1438,7 @@ impl StreamDecoder {
             _ => {
                 let end = self.pending_at + self.pending.len() as u64;
                 let e = SibError::new(ErrorCode::Truncated, end, "input ends before the DONE chunk");
-                self.machine.state = State::Failed(e.clone());
+                self.fail(e.clone());
                 Err(e)
             }
         }
@@ -1785,9 +1797,33 @@ pub fn read_header(bytes: &[u8], limits: &Limits) -> Result<FileHeader, SibError
     }
 }
 
+/// What [`decode_into`] filled the caller's buffer with.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct DecodedInto {
+    /// The validated `HEAD`.
+    pub header: FileHeader,
+    /// Recovery mode: the frames that could not be reconstructed, as ranges of frame
+    /// indices in increasing order (empty in strict mode and for an intact file).
+    /// Their rows in the buffer repeat the last frame reconstructed before them, as in
+    /// [`Decoded::frames`].
+    pub lost: Vec<core::ops::Range<u32>>,
+    /// [`Recovery::Salvage`]: the error that ended the decode early; `None` when the
+    /// file was read to `DONE`.
+    pub stopped_by: Option<SibError>,
+}
+
+impl DecodedInto {
+    /// Number of lost frames (the total length of [`DecodedInto::lost`]).
+    pub fn lost_frames(&self) -> u64 {
+        self.lost.iter().map(|r| (r.end - r.start) as u64).sum()
+    }
+}
+
 /// Decode a whole file into a caller-provided buffer of exactly `n * M` values,
-/// without allocating per frame.
-pub fn decode_into(bytes: &[u8], out: &mut [f32], opts: DecoderOptions) -> Result<FileHeader, DecodeIntoError> {
+/// without allocating per frame. In recovery mode the result names the lost frames,
+/// exactly as [`decode`] does.
+pub fn decode_into(bytes: &[u8], out: &mut [f32], opts: DecoderOptions) -> Result<DecodedInto, DecodeIntoError> {
     let header = read_header(bytes, &opts.limits)?;
     let m = header.source_dofs as usize;
     let needed = (header.frame_count as usize).saturating_mul(m);
@@ -1795,10 +1831,36 @@ pub fn decode_into(bytes: &[u8], out: &mut [f32], opts: DecoderOptions) -> Resul
         return Err(DecodeIntoError::OutputSize { needed, got: out.len() });
     }
     let mut dec = StreamDecoder::new(opts);
+    let mut lost = Vec::new();
     // Frames go straight into `out` (no event, no pose copy per frame).
-    dec.feed_with(bytes, &mut |_| {}, Some(out))?;
-    dec.finish()?;
-    Ok(header)
+    let result = dec
+        .feed_with(
+            bytes,
+            &mut |ev| {
+                if let Event::Lost { first_frame, count } = ev {
+                    note_lost(&mut lost, first_frame, first_frame + count);
+                }
+            },
+            Some(&mut *out),
+        )
+        .and_then(|()| dec.finish());
+    match result {
+        Ok(()) => Ok(DecodedInto { header, lost, stopped_by: None }),
+        // `read_header` accepted HEAD, so the decoder failed after it, with frame 0
+        // (the initial pose) at least in `out`.
+        Err(e) if opts.recovery == Recovery::Salvage => {
+            // As `decode`: keep what was reconstructed, the rest of the n frames repeat
+            // the last of them and are lost.
+            let done = dec.reconstructed_at_failure.max(1).min(header.frame_count);
+            let last = (done as usize - 1) * m;
+            for i in done as usize..header.frame_count as usize {
+                out.copy_within(last..last + m, i * m);
+            }
+            note_lost(&mut lost, done, header.frame_count);
+            Ok(DecodedInto { header, lost, stopped_by: Some(e) })
+        }
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// One chunk of a file, as listed by [`list_chunks`].

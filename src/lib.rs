@@ -175,7 +175,7 @@ pub mod skel;
 #[cfg(feature = "binrw")]
 pub mod validator;
 
-pub use decoder::{decode, decode_into, read_header, DecodeIntoError, Decoded, DecoderOptions, Event, Progress, Recovery, StreamDecoder};
+pub use decoder::{decode, decode_into, read_header, DecodeIntoError, Decoded, DecodedInto, DecoderOptions, Event, Progress, Recovery, StreamDecoder};
 pub use error::{ErrorCode, SibError};
 pub use format::{CodingMode, FileHeader, FrameRate, Profile};
 pub use limits::Limits;

@@ -464,7 +464,7 @@ pub unsafe extern "C" fn sibap_decode_into(data: *const u8, len: usize, out: *mu
         // SAFETY: as above.
         let buf = unsafe { floats_arg(out, out_len, "out") }?;
         let h = match sibap::decode_into(bytes, buf, options()) {
-            Ok(h) => h,
+            Ok(d) => d.header,
             Err(sibap::DecodeIntoError::File(e)) => return Err(Failure::File(e)),
             Err(sibap::DecodeIntoError::OutputSize { needed, got }) => {
                 return api(SIBAP_ERR_BUFFER_SIZE, format!("the output buffer holds {got} floats; the file decodes to {needed}"))

@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Context};
 use sibap::skel::dof_names_from_skeleton;
-use sibap::{decode as decode_file, inspect::inspect as describe, DecoderOptions, Limits, Recovery};
+use sibap::{inspect::inspect as describe, DecoderOptions, Event, Limits, Recovery, StreamDecoder};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -67,29 +67,32 @@ pub fn decode(a: DecodeArgs) -> anyhow::Result<ExitCode> {
     }
     let bytes = read(&a.file)?;
     let recovery = if a.recover { Recovery::Salvage } else { Recovery::Strict };
-    let d = decode_file(&bytes, DecoderOptions::default().with_limits(Limits::default()).with_recovery(recovery))
-        .map_err(|e| anyhow::anyhow!("{}: {e} (run `sibap validate` for a full report)", a.file.display()))?;
-    let m = d.header.source_dofs as usize;
-    let out = if ext == "f32" {
-        d.frames.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>()
-    } else {
-        let skel_names = d.skeleton.as_ref().map(|(s, _)| dof_names_from_skeleton(s, m)).unwrap_or_else(|| vec![None; m]);
-        let names: Vec<String> = (0..m).map(|k| skel_names[k].clone().unwrap_or_else(|| d.header.default_dof_name(k))).collect();
-        let mut s = names.iter().map(|n| csv_field(n)).collect::<Vec<_>>().join(",");
-        s.push('\n');
-        for row in d.frames.chunks(m) {
-            for (k, v) in row.iter().enumerate() {
-                if k > 0 {
-                    s.push(',');
-                }
-                // Shortest text that reads back to the same f32.
-                let _ = write!(s, "{v}");
+    let opts = DecoderOptions::default().with_limits(Limits::default()).with_recovery(recovery);
+    // Frames go from the streaming decoder to the output as they are reconstructed:
+    // memory is the input, the decoder's bound (spec 7.2) and one frame, not the
+    // decoded matrix and its text.
+    let mut outcome: Option<Streamed> = None;
+    let mut failure: Option<sibap::SibError> = None;
+    let written = sibap_motion::write_atomic_with(&a.output, a.force, |w| {
+        let mut out = FrameWriter::new(w, ext == "csv");
+        match stream_frames(&bytes, opts, &mut out) {
+            Ok(s) => {
+                outcome = Some(s);
+                Ok(())
             }
-            s.push('\n');
+            Err(Abort::Io(e)) => Err(e),
+            Err(Abort::File(e)) => {
+                failure = Some(e);
+                Err(std::io::Error::other("decoding failed"))
+            }
         }
-        s.into_bytes()
-    };
-    sibap_motion::write_atomic(&a.output, &out, a.force).map_err(|e| anyhow::anyhow!("{e} (pass --force to replace it)"))?;
+    });
+    if let Some(e) = failure {
+        bail!("{}: {e} (run `sibap validate` for a full report)", a.file.display());
+    }
+    written.map_err(|e| anyhow::anyhow!("{e} (pass --force to replace it)"))?;
+    let d = outcome.expect("a written output has an outcome");
+    let m = d.header.source_dofs as usize;
     eprintln!("decoded {} frames x {m} DOFs to {}", d.header.frame_count, a.output.display());
     if let Some(e) = &d.stopped_by {
         eprintln!("sibap: decoding stopped early: {e}");
@@ -100,7 +103,7 @@ pub fn decode(a: DecodeArgs) -> anyhow::Result<ExitCode> {
     if d.lost.is_empty() {
         Ok(ExitCode::SUCCESS)
     } else {
-        let lost = d.lost_frames();
+        let lost: u64 = d.lost.iter().map(|r| (r.end - r.start) as u64).sum();
         let total = d.header.frame_count;
         if a.allow_loss {
             eprintln!("sibap: {lost} of {total} frames lost (allowed by --allow-loss)");
@@ -110,6 +113,157 @@ pub fn decode(a: DecodeArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::from(EXIT_FRAMES_LOST))
         }
     }
+}
+
+/// What a streamed decode found: as [`sibap::Decoded`] without the frames.
+struct Streamed {
+    header: sibap::FileHeader,
+    lost: Vec<std::ops::Range<u32>>,
+    stopped_by: Option<sibap::SibError>,
+}
+
+enum Abort {
+    File(sibap::SibError),
+    Io(std::io::Error),
+}
+
+/// Writes frames as `.f32` (little-endian binary32) or `.csv` (a header row of DOF
+/// names, then one row per frame, each value the shortest text that reads back to the
+/// same f32).
+struct FrameWriter<'w> {
+    w: &'w mut dyn std::io::Write,
+    csv: bool,
+    line: String,
+}
+
+impl<'w> FrameWriter<'w> {
+    fn new(w: &'w mut dyn std::io::Write, csv: bool) -> Self {
+        FrameWriter { w, csv, line: String::new() }
+    }
+    fn names(&mut self, header: &sibap::FileHeader, skeleton: Option<&sibap::Skeleton>) -> std::io::Result<()> {
+        if !self.csv {
+            return Ok(());
+        }
+        let m = header.source_dofs as usize;
+        let skel_names = skeleton.map(|s| dof_names_from_skeleton(s, m)).unwrap_or_else(|| vec![None; m]);
+        let names: Vec<String> = (0..m).map(|k| skel_names[k].clone().unwrap_or_else(|| header.default_dof_name(k))).collect();
+        let mut s = names.iter().map(|n| csv_field(n)).collect::<Vec<_>>().join(",");
+        s.push('\n');
+        self.w.write_all(s.as_bytes())
+    }
+    fn frame(&mut self, values: &[f32]) -> std::io::Result<()> {
+        if !self.csv {
+            for v in values {
+                self.w.write_all(&v.to_le_bytes())?;
+            }
+            return Ok(());
+        }
+        self.line.clear();
+        for (k, v) in values.iter().enumerate() {
+            if k > 0 {
+                self.line.push(',');
+            }
+            let _ = write!(self.line, "{v}");
+        }
+        self.line.push('\n');
+        self.w.write_all(self.line.as_bytes())
+    }
+}
+
+/// Decode `bytes` frame by frame into `out`. Lost frames (recovery) are written as
+/// copies of the last frame reconstructed before them; with [`Recovery::Salvage`] an
+/// error after `HEAD` ends the decode there and the rest of the frames are lost, as
+/// [`sibap::decode`] does.
+fn stream_frames(bytes: &[u8], opts: DecoderOptions, out: &mut FrameWriter<'_>) -> Result<Streamed, Abort> {
+    let mut dec = StreamDecoder::new(opts);
+    let mut header: Option<sibap::FileHeader> = None;
+    // The CSV header row needs the skeleton's DOF names, and `skel` comes after
+    // frame 0: frame 0 waits until the next event shows whether there is one.
+    let mut first: Option<Vec<f32>> = None;
+    let mut last: Vec<f32> = Vec::new();
+    let mut frames = 0u32;
+    let mut lost: Vec<std::ops::Range<u32>> = Vec::new();
+    let mut io: Option<std::io::Error> = None;
+    let result = dec.feed(bytes, &mut |ev| {
+        if io.is_some() {
+            return;
+        }
+        let r = (|| -> std::io::Result<()> {
+            match ev {
+                Event::Header(h) => header = Some(h.clone()),
+                Event::Frame { index: 0, values } => first = Some(values.to_vec()),
+                Event::Skeleton(s, _) => {
+                    out.names(header.as_ref().expect("HEAD comes first"), Some(s))?;
+                    flush_first(out, &mut first, &mut last, &mut frames, None)?;
+                }
+                Event::Frame { values, .. } => {
+                    flush_first(out, &mut first, &mut last, &mut frames, header.as_ref())?;
+                    out.frame(values)?;
+                    last.clear();
+                    last.extend_from_slice(values);
+                    frames += 1;
+                }
+                Event::Lost { first_frame, count } => {
+                    flush_first(out, &mut first, &mut last, &mut frames, header.as_ref())?;
+                    match lost.last_mut() {
+                        Some(r) if r.end == first_frame => r.end += count,
+                        _ => lost.push(first_frame..first_frame + count),
+                    }
+                    for _ in 0..count {
+                        out.frame(&last)?;
+                    }
+                    frames += count;
+                }
+                _ => flush_first(out, &mut first, &mut last, &mut frames, header.as_ref())?,
+            }
+            Ok(())
+        })();
+        if let Err(e) = r {
+            io = Some(e);
+        }
+    });
+    if let Some(e) = io {
+        return Err(Abort::Io(e));
+    }
+    let result = result.and_then(|()| dec.finish());
+    let header = match (result, header) {
+        (Ok(()), Some(h)) => h,
+        (Err(e), Some(h)) if opts.recovery == Recovery::Salvage => {
+            flush_first(out, &mut first, &mut last, &mut frames, Some(&h)).map_err(Abort::Io)?;
+            match lost.last_mut() {
+                _ if frames >= h.frame_count => {}
+                Some(r) if r.end == frames => r.end = h.frame_count,
+                _ => lost.push(frames..h.frame_count),
+            }
+            for _ in frames..h.frame_count {
+                out.frame(&last).map_err(Abort::Io)?;
+            }
+            return Ok(Streamed { header: h, lost, stopped_by: Some(e) });
+        }
+        (Err(e), _) => return Err(Abort::File(e)),
+        (Ok(()), None) => unreachable!("DONE is read only after HEAD"),
+    };
+    Ok(Streamed { header, lost, stopped_by: None })
+}
+
+/// Write the held frame 0 (after the CSV header row, when `names_of` says that row
+/// is still to be written: no `skel` chunk came).
+fn flush_first(
+    out: &mut FrameWriter<'_>,
+    first: &mut Option<Vec<f32>>,
+    last: &mut Vec<f32>,
+    frames: &mut u32,
+    names_of: Option<&sibap::FileHeader>,
+) -> std::io::Result<()> {
+    if let Some(f) = first.take() {
+        if let Some(h) = names_of {
+            out.names(h, None)?;
+        }
+        out.frame(&f)?;
+        *last = f;
+        *frames = 1;
+    }
+    Ok(())
 }
 
 /// One CSV field per RFC 4180: a field holding a comma, a double quote, CR or LF is

@@ -10,7 +10,7 @@ use anyhow::{bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
 use sibap as container;
 use sibap_encoder::predictive::PredictiveOptions;
-use sibap_encoder::{self as codec, EncodeOptions, Encoded, Goal, LoopMode, SearchMode, Settings, Variant};
+use sibap_encoder::{self as codec, EncodeOptions, Encoded, Goal, LoopMode, Portability, SearchMode, Settings, Variant};
 use sibap_motion::metrics::{Reference, Space};
 use sibap_motion::units::{self, Scale};
 use sibap_motion::{self as motion, Format, FrameRate, Motion};
@@ -112,6 +112,34 @@ pub struct CodecArgs {
     /// v1.0-only option.
     #[arg(long)]
     pub v1: bool,
+    /// Write the file even if it goes past the default decoder limits of spec 8
+    /// (more than 1024 joints or source DOFs, 2^24 frames, 1 GiB decoded, 16 MiB per
+    /// segment). Decoders with the default limits reject such a file; each limit
+    /// raised is named in a warning. The format's own bounds (names of at most 255
+    /// bytes, 65535 joints) still hold.
+    #[arg(long)]
+    pub allow_nonportable: bool,
+    /// Heap the encoder may use, e.g. 512M, 4G or a byte count (K, M, G, T are powers
+    /// of 1024). A motion whose estimated need is larger is refused before any work.
+    #[arg(long, value_name = "SIZE", default_value = "2G", value_parser = parse_size)]
+    pub memory_budget: u64,
+}
+
+/// A byte count with an optional K, M, G or T suffix (powers of 1024; a trailing `B`
+/// or `iB` is allowed): `--memory-budget`.
+fn parse_size(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let lower = t.to_ascii_lowercase();
+    let body = lower.strip_suffix("ib").or_else(|| lower.strip_suffix('b')).unwrap_or(&lower);
+    let (digits, shift) = match body.chars().last() {
+        Some('k') => (&body[..body.len() - 1], 10),
+        Some('m') => (&body[..body.len() - 1], 20),
+        Some('g') => (&body[..body.len() - 1], 30),
+        Some('t') => (&body[..body.len() - 1], 40),
+        _ => (body, 0),
+    };
+    let n: u64 = digits.trim().parse().map_err(|_| format!("`{s}` is not a size: give a byte count or a number with K, M, G or T, e.g. 512M or 4G"))?;
+    n.checked_mul(1u64 << shift).filter(|&b| b > 0).ok_or_else(|| format!("`{s}`: the size must be at least 1 byte and at most 2^64 - 1"))
 }
 
 /// What to run: the v1 encoder's options, or the predictive encoder's.
@@ -156,6 +184,14 @@ impl CodecArgs {
             || self.rqt.is_some()
     }
 
+    fn portability(&self) -> Portability {
+        if self.allow_nonportable {
+            Portability::AllowNonportable
+        } else {
+            Portability::DefaultLimits
+        }
+    }
+
     /// No goal and not both parameters given: the default goal.
     fn default_goal(&self) -> bool {
         self.max_ratio.is_none() && self.max_def_cm.is_none() && self.max_error_cm.is_none() && !(self.fdf.is_some() && self.nd.is_some())
@@ -174,6 +210,8 @@ impl CodecArgs {
                 global_step: None,
                 segment_frames: self.nd.unwrap_or(codec::predictive::DEFAULT_SEGMENT_FRAMES),
                 anchor_every: self.anchor_every,
+                memory_budget_bytes: self.memory_budget,
+                portability: self.portability(),
             };
             return Ok(Job { v1: self.v1_options()?, predictive: Some(p) });
         }
@@ -188,6 +226,8 @@ impl CodecArgs {
         settings.bits = self.bits.unwrap_or(8);
         settings.anchor_every = self.anchor_every;
         settings.rqt = self.rqt;
+        settings.memory_budget_bytes = self.memory_budget;
+        settings.portability = self.portability();
         let goal = match (self.max_ratio, self.max_def_cm, self.max_error_cm) {
             (Some(f), _, _) => Some(Goal::MinMerit { max_ratio: f }),
             (_, Some(x), _) => Some(Goal::MaxDefCm(x)),
@@ -478,6 +518,15 @@ fn load(path: &Path, asf: Option<&Path>, fps: Option<FrameRate>, cm_per_unit: Op
 /// Encode; the default goal (eq. 7 with f = 1) falls back to no size budget for clips
 /// so short that the header alone outweighs their raw size.
 fn encode_motion(m: &Motion, job: &Job, default_goal: bool) -> anyhow::Result<Encoded> {
+    let e = encode_motion_quiet(m, job, default_goal)?;
+    // [ENC-2]: a file past the default limits was asked for; say what it costs.
+    for raised in &e.limits_raised {
+        eprintln!("sibap: warning: {}: {raised} (--allow-nonportable): decoders with the default limits reject this file", m.name);
+    }
+    Ok(e)
+}
+
+fn encode_motion_quiet(m: &Motion, job: &Job, default_goal: bool) -> anyhow::Result<Encoded> {
     if let Some(p) = &job.predictive {
         return codec::predictive::encode_predictive(m, p).map_err(|e| anyhow::anyhow!("{e}"));
     }
@@ -754,6 +803,7 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<ExitCode> {
             global_step: None,
             segment_frames: codec::predictive::DEFAULT_SEGMENT_FRAMES,
             anchor_every: None,
+            ..PredictiveOptions::default()
         };
         Job { v1: opts.v1.clone(), predictive: Some(p) }
     };

@@ -150,3 +150,53 @@ fn a_truncated_file_yields_its_intact_leading_segments() {
     assert_eq!(d.stopped_by.as_ref().map(|e| e.code), Some(sibap::ErrorCode::Truncated));
     assert_eq!(d.frames.len(), want.len());
 }
+
+/// The CLI streams frames to the output as they are decoded; what it writes, in
+/// both formats, is exactly the whole-buffer `decode` (Salvage) of the same file,
+/// and its exit status says whether frames were lost, for every damage a flipped
+/// byte or a cut does to the anchored file (a sample of positions, every chunk).
+#[test]
+fn the_streamed_output_is_the_whole_buffer_decode() {
+    let dir = temp_dir("streamed");
+    let clean = anchored_file();
+    let mut cases: Vec<(String, Vec<u8>)> = Vec::new();
+    for at in (8..clean.len()).step_by(3) {
+        let mut b = clean.clone();
+        b[at] ^= 0x10;
+        cases.push((format!("flip{at}"), b));
+    }
+    for len in (8..clean.len()).step_by(7) {
+        cases.push((format!("cut{len}"), clean[..len].to_vec()));
+    }
+    cases.push(("clean".into(), clean.clone()));
+    let (mut lossy, mut refused) = (0, 0);
+    for (name, bytes) in &cases {
+        let (o, frames) = run(&dir, name, bytes, &["--recover"]);
+        match decode(bytes, DecoderOptions::default().with_recovery(Recovery::Salvage)) {
+            Ok(d) => {
+                let code = o.status.code();
+                assert_eq!(code, Some(if d.lost.is_empty() { 0 } else { 3 }), "{name}: {}", stderr(&o));
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert!(bits(&frames) == bits(&d.frames), "{name}: .f32 output differs from decode");
+                for r in &d.lost {
+                    assert!(stderr(&o).contains(&format!("lost frames {}..{}", r.start, r.end)), "{name}: {}", stderr(&o));
+                }
+                lossy += !d.lost.is_empty() as usize;
+                // The CSV: a header row, then the same values as text.
+                let input = dir.join(format!("{name}.sib"));
+                let csv = dir.join(format!("{name}.csv"));
+                let o = sibap().arg("decode").arg(&input).arg("-o").arg(&csv).args(["--force", "--recover", "--allow-loss"]).output().unwrap();
+                assert!(o.status.success(), "{name}: {}", stderr(&o));
+                let text = std::fs::read_to_string(&csv).unwrap();
+                let rows: Vec<Vec<f32>> = text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+                assert_eq!(rows.len(), d.header.frame_count as usize, "{name}");
+                assert!(bits(&rows.concat()) == bits(&d.frames), "{name}: .csv values differ from decode");
+            }
+            Err(_) => {
+                assert!(!o.status.success(), "{name}: the CLI accepts what decode refuses");
+                refused += 1;
+            }
+        }
+    }
+    assert!(lossy > 5 && refused > 0, "{lossy} lossy, {refused} refused");
+}

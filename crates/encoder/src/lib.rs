@@ -36,6 +36,7 @@ pub mod bridge;
 mod evaluate;
 pub mod indexing;
 mod lanes;
+pub mod portable;
 pub mod predictive;
 pub mod prep;
 pub mod search;
@@ -48,6 +49,7 @@ use sibap_motion::metrics::ErrorReport;
 use sibap_motion::Motion;
 use std::time::Instant;
 
+pub use portable::Portability;
 pub use search::{SearchMode, SearchOutcome, SearchSpace};
 
 /// Which of the encoder's choices to make.
@@ -91,6 +93,8 @@ pub struct Settings {
     /// is left. (Not serialised: it changes no output.)
     #[serde(skip)]
     pub memory_budget_bytes: u64,
+    /// Whether the file may go past the default decoder limits (spec 8, [ENC-2]).
+    pub portability: Portability,
 }
 
 /// The default [`Settings::memory_budget_bytes`]: 2 GiB.
@@ -107,6 +111,7 @@ impl Settings {
             refits: DEFAULT_REFITS,
             anchor_every: None,
             memory_budget_bytes: DEFAULT_MEMORY_BUDGET,
+            portability: Portability::DefaultLimits,
         }
     }
     /// The paper's encoder (closed loop unless `loop_mode` is set to open).
@@ -119,6 +124,7 @@ impl Settings {
             refits: 0,
             anchor_every: None,
             memory_budget_bytes: DEFAULT_MEMORY_BUDGET,
+            portability: Portability::DefaultLimits,
         }
     }
 }
@@ -270,6 +276,10 @@ pub struct Encoded {
     /// Errors of the decoded motion against the original.
     pub report: ErrorReport,
     pub stats: Stats,
+    /// The default decoder limits this file goes past, one line each: empty unless
+    /// [`Portability::AllowNonportable`] was given (and then decoders with the default
+    /// limits reject the file).
+    pub limits_raised: Vec<String>,
 }
 
 /// Why a motion could not be encoded.
@@ -391,32 +401,6 @@ fn check_segment_options(segment_frames: Option<u16>, anchor_every: Option<u32>)
     Ok(())
 }
 
-/// [ENC-2], spec 12.2: the file must be one every decoder with the default limits
-/// accepts: `n <= max_frames`, `4nM <= max_decoded_bytes`, every segment payload
-/// (its exact size) at most `max_chunk_bytes`. Checked before the validating write so
-/// the caller gets the reason rather than a container error.
-fn check_portable(file: &SibFile) -> Result<(), EncodeError> {
-    let limits = sibap::Limits::default();
-    let h = &file.header;
-    let (n, big_m) = (h.frame_count as u64, h.source_dofs as u64);
-    if n > limits.max_frames as u64 || 4 * n * big_m > limits.max_decoded_bytes {
-        return Err(EncodeError::Input(format!(
-            "{n} frames x {big_m} DOFs exceed the default decoder limits (n <= {}, 4nM <= {} bytes)",
-            limits.max_frames, limits.max_decoded_bytes
-        )));
-    }
-    for (k, seg) in file.segments.iter().enumerate() {
-        let len = seg.payload_len(h);
-        if len > limits.max_chunk_bytes as usize {
-            return Err(EncodeError::Options(format!(
-                "segment {k} would be {len} bytes, above the {}-byte chunk limit; use a smaller --nd (now {})",
-                limits.max_chunk_bytes, h.segment_frames
-            )));
-        }
-    }
-    Ok(())
-}
-
 /// An error bound (`--max-def-cm`, `--max-error-cm`) is a finite number >= 0.
 fn check_bound(x: f64) -> Result<(), EncodeError> {
     if x >= 0.0 && x.is_finite() {
@@ -467,6 +451,19 @@ pub fn estimated_peak_bytes(motion: &Motion, opts: &EncodeOptions) -> u64 {
     total.min(u64::MAX as u128) as u64
 }
 
+/// The up-front memory check of both encoders: `estimate` (bytes) within `budget`.
+fn check_memory(motion: &Motion, estimate: u64, budget: u64) -> Result<(), EncodeError> {
+    if estimate <= budget {
+        return Ok(());
+    }
+    Err(EncodeError::Input(format!(
+        "encoding this motion ({} frames x {} DOFs, {} measured points) needs an estimated {estimate} bytes of memory, over the memory budget of {budget} bytes; raise the budget (--memory-budget, Settings::memory_budget_bytes) or encode a shorter motion",
+        motion.frame_count(),
+        motion.dof_count(),
+        measured_points(motion),
+    )))
+}
+
 /// Encode `motion` (see the module documentation and `docs/encoder.md`).
 pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeError> {
     let start = Instant::now();
@@ -495,17 +492,11 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
         }
         _ => {}
     }
+    // Only files the default decoder accepts, unless asked; refused before any work.
+    let mut limits_raised = portable::check_motion(motion, settings.portability)?;
     // Memory: refused up front when the estimate is over the budget.
     let estimate = estimated_peak_bytes(motion, opts);
-    if estimate > settings.memory_budget_bytes {
-        return Err(EncodeError::Input(format!(
-            "encoding this motion ({} frames x {} DOFs, {} measured points) needs an estimated {estimate} bytes of memory, over the memory budget of {} bytes; raise the budget (Settings::memory_budget_bytes) or encode a shorter motion",
-            motion.frame_count(),
-            motion.dof_count(),
-            measured_points(motion),
-            settings.memory_budget_bytes
-        )));
-    }
+    check_memory(motion, estimate, settings.memory_budget_bytes)?;
     let bounds_budget = settings.memory_budget_bytes - estimate;
     let prep = prep::Prepared::new(motion, settings.variant)?;
     let m = prep.m();
@@ -589,7 +580,8 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
     } else {
         built
     };
-    let Built { file, bytes, decoded, decoded_motion, report, zero_share } = built;
+    let Built { file, bytes, decoded, decoded_motion, report, zero_share, chunks_raised } = built;
+    limits_raised.extend(chunks_raised);
     let stats = Stats {
         frames: prep.n,
         motion_dofs: motion.dof_count(),
@@ -613,6 +605,7 @@ pub fn encode(motion: &Motion, opts: &EncodeOptions) -> Result<Encoded, EncodeEr
         decoded_motion,
         report,
         stats,
+        limits_raised,
     })
 }
 
@@ -624,6 +617,8 @@ struct Built {
     decoded_motion: Vec<f32>,
     report: ErrorReport,
     zero_share: f64,
+    /// Chunk sizes past the default limit ([`portable::check_file`]).
+    chunks_raised: Vec<String>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -660,12 +655,13 @@ fn build(
     // The lanes are done with: freed before the file is decoded (memory).
     drop((kc, il));
     let file = SibFile { header: head, skeleton, segments, ancillary: Vec::new() };
-    check_portable(&file)?;
-    let bytes = file.write()?;
+    let mut chunks_raised = Vec::new();
+    portable::check_file(&file, settings.portability, &mut chunks_raised)?;
+    let bytes = file.write_with(&portable::write_limits(settings.portability))?;
     let decoded = file.frames();
     let decoded_motion = motion_layout(prep, motion.dof_count(), &decoded);
     let report = reference.measure(&decoded_motion);
     let total_values = prep.n.saturating_sub(1) * m;
     let zero_share = if total_values == 0 { 0.0 } else { zeros as f64 / total_values as f64 };
-    Ok(Built { file, bytes, decoded, decoded_motion, report, zero_share })
+    Ok(Built { file, bytes, decoded, decoded_motion, report, zero_share, chunks_raised })
 }

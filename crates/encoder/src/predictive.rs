@@ -16,7 +16,7 @@
 //!   with the fewest bits and the model that codes its residuals in the fewest bits.
 
 use super::prep::Prepared;
-use super::{skel_for_file, EncodeError, Encoded, Goal, LoopMode, Params, Settings, Stats, Variant};
+use super::{portable, skel_for_file, EncodeError, Encoded, Goal, LoopMode, Params, Portability, Settings, Stats, Variant};
 use sibap::format::VERSION_MINOR_PREDICTIVE;
 use sibap::predictive::{frequency, step_of_code, symbol_of, ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT, PROB_BITS, SYMBOLS};
 use sibap::{FileHeader, Segment, SegmentBody, SibFile};
@@ -48,12 +48,45 @@ pub struct PredictiveOptions {
     pub segment_frames: u16,
     /// Anchor every N-th segment (for seeking).
     pub anchor_every: Option<u32>,
+    /// Heap the encoder may use, in bytes: a motion whose estimate
+    /// ([`estimated_peak_bytes`]) is larger is refused before any work. (Not
+    /// serialised: it changes no output.)
+    #[serde(skip)]
+    pub memory_budget_bytes: u64,
+    /// Whether the file may go past the default decoder limits (spec 8, [ENC-2]).
+    pub portability: Portability,
 }
 
 impl Default for PredictiveOptions {
     fn default() -> Self {
-        PredictiveOptions { goal: None, global_step: None, segment_frames: DEFAULT_SEGMENT_FRAMES, anchor_every: None }
+        PredictiveOptions {
+            goal: None,
+            global_step: None,
+            segment_frames: DEFAULT_SEGMENT_FRAMES,
+            anchor_every: None,
+            memory_budget_bytes: super::DEFAULT_MEMORY_BUDGET,
+            portability: Portability::DefaultLimits,
+        }
     }
+}
+
+/// An upper estimate, in bytes, of the heap [`encode_predictive`] needs for `motion`
+/// beyond the motion itself. Per input value (frame x DOF): the coded columns (4),
+/// one coding's residuals, reconstruction and decoded motion (4 + 4 + 4), the file's
+/// residuals (4) and bytes (at most 4), the decoded frames (4 per source value), and
+/// the error reference (4, or its stored positions, at most
+/// [`sibap_motion::metrics::MATERIALIZED_BYTES_PER_VALUE`]). Per joint: the skeleton
+/// copies and pose buffers (~512).
+pub fn estimated_peak_bytes(motion: &Motion) -> u64 {
+    let n = motion.frame_count() as u128;
+    let md = motion.dof_count() as u128;
+    let values = n * md;
+    let source_dofs = motion.bap_ids.as_ref().and_then(|ids| ids.iter().max()).map_or(md, |&m| m as u128);
+    let points = super::measured_points(motion);
+    let stored = motion.skeleton.is_some() && sibap_motion::metrics::stores_positions(points as usize, md as usize);
+    let reference = if stored { sibap_motion::metrics::MATERIALIZED_BYTES_PER_VALUE as u128 * values } else { 4 * values };
+    let total = values * (4 + 12 + 4 + 4) + 4 * source_dofs * n + reference + 512 * points + 64 * md + (1 << 20);
+    total.min(u64::MAX as u128) as u64
 }
 
 /// One column of one segment, coded.
@@ -203,6 +236,9 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
             return Err(EncodeError::Options(format!("the global step {g} must be a positive number")));
         }
     }
+    // Only files the default decoder accepts, unless asked; then memory. Both before any work.
+    let mut limits_raised = portable::check_motion(motion, opts.portability)?;
+    super::check_memory(motion, estimated_peak_bytes(motion), opts.memory_budget_bytes)?;
     let prep = Prepared::new(motion, Variant::Improved)?;
     let reference = Reference::new(motion).map_err(|e| EncodeError::Input(format!("{e}; the motion's skeleton cannot be posed")))?;
     let nd = (opts.segment_frames as usize).min(prep.n.saturating_sub(1).max(1));
@@ -243,6 +279,8 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     let steps = steps_for(&prep, g);
     let coding = code_all(&prep, motion, &steps, nd);
     let report = reference.measure(&coding.decoded_motion);
+    // Memory: the reference (up to 16 bytes per value) is done with.
+    drop(reference);
 
     let header = FileHeader {
         version_minor: VERSION_MINOR_PREDICTIVE,
@@ -256,17 +294,23 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         column_order: prep.column_order.clone(),
         initial_pose: prep.initial_pose.clone(),
     };
+    // Memory: each segment's columns are consumed as its file segment is built, so
+    // the residuals exist once (file layout) and the reconstructions not at all.
+    let Coding { segments: coded_segments, decoded_motion } = coding;
     let mut last: Vec<f32> = prep.cols.iter().map(|c| c[0]).collect();
-    let mut segments = Vec::with_capacity(coding.segments.len());
-    for (s, (rows, cols)) in coding.segments.iter().enumerate() {
-        let rows = *rows;
+    let mut segments = Vec::with_capacity(coded_segments.len());
+    let mut zeros = 0usize;
+    for (s, (rows, cols)) in coded_segments.into_iter().enumerate() {
+        // The anchor is the pose before this segment's first row.
+        let anchor = super::assemble::anchored(opts.anchor_every, s).then(|| last.clone());
         let mut residuals = vec![0i32; rows * cols.len()];
         for (j, col) in cols.iter().enumerate() {
             for (r, &q) in col.residuals.iter().enumerate() {
                 residuals[r * cols.len() + j] = q;
             }
+            zeros += col.residuals.iter().filter(|&&q| q == 0).count();
+            last[j] = *col.recon.last().expect("rows");
         }
-        let anchor = super::assemble::anchored(opts.anchor_every, s).then(|| last.clone());
         segments.push(Segment {
             first_frame: (1 + s * nd) as u32,
             rows: rows as u16,
@@ -274,20 +318,19 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
             table: Vec::new(),
             body: SegmentBody::Predictive { columns: cols.iter().map(|c| c.coding).collect(), floats: Vec::new(), residuals },
         });
-        for (j, col) in cols.iter().enumerate() {
-            last[j] = *col.recon.last().expect("rows");
-        }
     }
     let file = SibFile { header, skeleton: skel_for_file(motion, &prep), segments, ancillary: Vec::new() };
-    super::check_portable(&file)?;
-    let bytes = file.write()?;
+    portable::check_file(&file, opts.portability, &mut limits_raised)?;
+    let bytes = file.write_with(&portable::write_limits(opts.portability))?;
     let decoded = file.frames();
     let md = motion.dof_count();
-    let decoded_motion = super::motion_layout(&prep, md, &decoded);
-    if decoded_motion.iter().zip(&coding.decoded_motion).any(|(a, b)| a.to_bits() != b.to_bits()) {
+    // [ENC-4]: the file is what a decoder outputs; compared without a second copy.
+    let (big_m, n) = (prep.source_dofs, prep.n);
+    let differs =
+        (0..n).any(|i| prep.source_of_motion.iter().enumerate().any(|(c, &src)| decoded[i * big_m + src].to_bits() != decoded_motion[i * md + c].to_bits()));
+    if differs {
         return Err(EncodeError::Input("internal error: the predictive encoder's reconstruction differs from the decoder's".into()));
     }
-    let zeros: usize = coding.segments.iter().flat_map(|(_, cols)| cols).map(|c| c.residuals.iter().filter(|&&q| q == 0).count()).sum();
     let total_values = prep.n.saturating_sub(1) * prep.m();
     let stats = Stats {
         frames: prep.n,
@@ -310,7 +353,8 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         rqt: None,
         refits: 0,
         anchor_every: opts.anchor_every,
-        memory_budget_bytes: super::DEFAULT_MEMORY_BUDGET,
+        memory_budget_bytes: opts.memory_budget_bytes,
+        portability: opts.portability,
     };
     Ok(Encoded {
         file,
@@ -321,6 +365,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         decoded_motion,
         report,
         stats,
+        limits_raised,
     })
 }
 

@@ -6,7 +6,7 @@
 //! memory through a counting global allocator (peak heap), never wall time. Every
 //! test takes one lock, so the allocator's figures belong to one test at a time.
 
-use sibap_encoder::{self as codec, encode, EncodeOptions, Goal};
+use sibap_encoder::{self as codec, encode, EncodeOptions, Goal, Portability};
 use sibap_motion::kinematics::{self, Fk};
 use sibap_motion::{amc, asf, bvh, FrameRate, Motion};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -180,19 +180,26 @@ fn deep_bvh_chain_encodes_with_bounds() {
     let lin = codec::bounds::Linearization::new(&m).expect("a rigid chain linearises");
     assert_eq!(lin.points(), DEPTH + 1);
     drop(lin);
-    let opts = EncodeOptions { fdf: Some(2), segment_frames: Some(2), k: Some(0.1), ..EncodeOptions::search(Goal::MinMerit { max_ratio: f64::INFINITY }) };
-    // 60,001 joints are past the default decoders' 1,024 (spec 8), so since the
-    // writer checks the default limits (spec 12, ENC-2) the finished file is refused
-    // with LIMIT_EXCEEDED; what this test bounds is the work before that (no stack
-    // overflow, linear time), and a refusal is a typed error, not a panic.
-    match encode(&m, &opts) {
-        Ok(out) => {
-            assert_eq!(out.decoded_motion.len(), m.values.len());
-            assert!(out.report.max_error.is_finite());
-        }
-        Err(codec::EncodeError::Container(e)) => assert_eq!(e.code, sibap::ErrorCode::LimitExceeded, "{e}"),
-        Err(e) => panic!("the deep chain encodes or is refused by the limits: {e}"),
-    }
+    let mut opts = EncodeOptions { fdf: Some(2), segment_frames: Some(2), k: Some(0.1), ..EncodeOptions::search(Goal::MinMerit { max_ratio: f64::INFINITY }) };
+    // 60,001 joints are past the default decoders' 1,024 (spec 8, ENC-2): refused up
+    // front, naming the first joint past the limit, unless asked for.
+    let (refused, peak) = peak_during(|| encode(&m, &opts).map(|_| ()));
+    let e = refused.unwrap_err().to_string();
+    assert!(e.contains("60000 joints") && e.contains("joint 1024 \"j1024\"") && e.contains("--allow-nonportable"), "{e}");
+    assert!(peak < m.values.len() * 4 + (1 << 20), "peak {peak} bytes before refusing");
+    // Asked for, the whole search runs on the chain (no stack overflow, linear time)
+    // and names the limit it raised.
+    opts.settings.portability = Portability::AllowNonportable;
+    let out = encode(&m, &opts).expect("the deep chain encodes when non-portable files are allowed");
+    assert_eq!(out.decoded_motion.len(), m.values.len());
+    assert!(out.report.max_error.is_finite());
+    assert_eq!(out.limits_raised.len(), 1, "{:?}", out.limits_raised);
+    assert!(out.limits_raised[0].contains("J <= 1024"), "{:?}", out.limits_raised);
+    let limits = sibap::Limits::default().with_max_joints(u16::MAX as u32);
+    let d = sibap::decode(&out.bytes, sibap::DecoderOptions::default().with_limits(limits)).expect("decodes with the joint limit raised");
+    assert!(d.frames == out.decoded);
+    let rejected = sibap::decode(&out.bytes, sibap::DecoderOptions::default()).unwrap_err();
+    assert_eq!(rejected.code, sibap::ErrorCode::LimitExceeded);
 }
 
 /// A deep ASF chain (`root b1`, `b1 b2`, ...), every bone `direction 1 0 0 length 1
@@ -364,13 +371,7 @@ fn encode_bytes_per_value(make: impl Fn(usize) -> Motion, frames: [usize; 2], op
         let m = make(n);
         values[i] = m.values.len();
         let (out, peak) = peak_during(|| encode(&m, opts).map(|e| e.bytes.len()));
-        // Past 1,024 joints the finished file is refused by the default limits (spec
-        // 8, ENC-2): the peak is that of the whole encode all the same.
-        match out {
-            Ok(_) => {}
-            Err(codec::EncodeError::Container(e)) if e.code == sibap::ErrorCode::LimitExceeded => {}
-            Err(e) => panic!("encodes: {e}"),
-        }
+        out.unwrap_or_else(|e| panic!("encodes: {e}"));
         peaks[i] = peak;
     }
     (peaks[1] as f64 - peaks[0] as f64) / (values[1] as f64 - values[0] as f64)
@@ -386,7 +387,9 @@ fn encoder_memory_per_value_on_a_wide_skeleton() {
     // issue 16: the encoder's error for it is "internal error").
     const WIDTH: usize = 60_000;
     let make = |n: usize| bvh::parse(&bvh_wide(WIDTH, n), "wide.bvh").unwrap();
-    let fixed = EncodeOptions::fixed(1, 16, 0.1);
+    // Past the default 1,024 joints (spec 8): allowed explicitly, to measure the encode.
+    let mut fixed = EncodeOptions::fixed(1, 16, 0.1);
+    fixed.settings.portability = Portability::AllowNonportable;
     let per_value = encode_bytes_per_value(make, [200, 400], &fixed);
     eprintln!("wide skeleton ({WIDTH} dof-less joints), fixed parameters: {per_value:.1} bytes per input value");
     assert!(per_value <= 32.0, "{per_value} bytes per value");
@@ -430,4 +433,63 @@ fn encoder_memory_budget_is_checked_up_front() {
     assert!(e.contains("memory budget") && e.contains(&estimate.to_string()), "{e}");
     // Refused up front: less heap than the motion's own values.
     assert!(peak < 4 * m.values.len(), "peak {peak} before refusing");
+}
+
+/// The default encoder (SIB 1.1 predictive): at most 32 bytes of heap per input
+/// value beyond the motion, and its up-front estimate covers its peak.
+#[test]
+fn predictive_encoder_memory_per_value() {
+    let _g = serial();
+    use codec::predictive::{encode_predictive, estimated_peak_bytes, PredictiveOptions};
+    let opts = PredictiveOptions::default();
+    let mut peaks = [0usize; 2];
+    let mut values = [0usize; 2];
+    for (i, n) in [400, 800].into_iter().enumerate() {
+        let m = sibap_motion::demo::walk_frames(n);
+        values[i] = m.values.len();
+        let (out, peak) = peak_during(|| encode_predictive(&m, &opts).map(|e| e.bytes.len()));
+        out.unwrap();
+        peaks[i] = peak;
+        assert!((peak as u64) <= estimated_peak_bytes(&m), "peak {peak} over the estimate {}", estimated_peak_bytes(&m));
+    }
+    let per_value = (peaks[1] as f64 - peaks[0] as f64) / (values[1] as f64 - values[0] as f64);
+    eprintln!("demo walk, predictive encoder: {per_value:.1} bytes per input value");
+    assert!(per_value <= 32.0, "{per_value} bytes per value");
+}
+
+/// The predictive encoder's budget is checked before any work, and so are the
+/// default decoder limits: 1,025 joints are refused naming joint 1024, a 256-byte
+/// name naming its joint; with the opt-in the file is written and the limit named.
+#[test]
+fn predictive_encoder_refuses_up_front() {
+    let _g = serial();
+    use codec::predictive::{encode_predictive, estimated_peak_bytes, PredictiveOptions};
+    let m = sibap_motion::demo::walk_frames(200);
+    let tight = PredictiveOptions { memory_budget_bytes: estimated_peak_bytes(&m) - 1, ..PredictiveOptions::default() };
+    let (r, peak) = peak_during(|| encode_predictive(&m, &tight).map(|_| ()));
+    let e = r.unwrap_err().to_string();
+    assert!(e.contains("memory budget") && e.contains("--memory-budget"), "{e}");
+    assert!(peak < 4 * m.values.len(), "peak {peak} before refusing");
+
+    let chain = |joints: usize| {
+        bvh::parse(&bvh_chain(joints, |k| if k == 0 { "3 Xposition Yposition Zrotation" } else { "0" }, 3, |f, c| (f + c) as f32), "c.bvh").unwrap()
+    };
+    let m = chain(1025);
+    assert_eq!(m.skeleton.as_ref().unwrap().joints.len(), 1025);
+    let (r, peak) = peak_during(|| encode_predictive(&m, &PredictiveOptions::default()).map(|_| ()));
+    let e = r.unwrap_err().to_string();
+    assert!(e.contains("1025 joints") && e.contains("joint 1024") && e.contains("J <= 1024"), "{e}");
+    assert!(peak < 1 << 20, "peak {peak} before refusing");
+    let allowed = PredictiveOptions { portability: Portability::AllowNonportable, ..PredictiveOptions::default() };
+    let out = encode_predictive(&m, &allowed).unwrap();
+    assert!(out.limits_raised.len() == 1 && out.limits_raised[0].contains("J <= 1024"), "{:?}", out.limits_raised);
+    assert_eq!(sibap::decode(&out.bytes, sibap::DecoderOptions::default()).unwrap_err().code, sibap::ErrorCode::LimitExceeded);
+    assert!(encode_predictive(&chain(1024), &PredictiveOptions::default()).unwrap().limits_raised.is_empty());
+
+    let mut m = chain(3);
+    m.skeleton.as_mut().unwrap().joints[2].name = "x".repeat(256);
+    for p in [PredictiveOptions::default(), allowed] {
+        let e = encode_predictive(&m, &p).unwrap_err().to_string();
+        assert!(e.starts_with("joint 2 \"xxx") && e.contains("256 bytes"), "{e}");
+    }
 }

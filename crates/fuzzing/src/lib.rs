@@ -410,7 +410,7 @@ fn decode_checks(data: &[u8]) {
                 let r = within("decode_into", mem.streaming(), || {
                     decode_into(data, &mut out, DecoderOptions::default().with_limits(limits).with_recovery(Recovery::Strict))
                 });
-                assert_eq!(r.as_ref().ok(), Some(h), "decode_into rejects a file decode accepts: {r:?}");
+                assert_eq!(r.as_ref().ok().map(|d| &d.header), Some(h), "decode_into rejects a file decode accepts: {r:?}");
                 assert_eq!(bits(&out), bits(&d.frames), "decode_into gives other values than decode");
             }
             let mut short = vec![0f32; values.min(4096).saturating_sub(1)];
@@ -1034,16 +1034,22 @@ pub fn arbitrary_predictive_options(u: &mut Unstructured<'_>, frames: usize) -> 
     let global_step = if u.ratio(1, 5)? { Some(*u.choose(&[1e-6, 0.01, 1.0, 100.0])?) } else { None };
     let segment_frames = if u.ratio(1, 2)? { sibap_encoder::predictive::DEFAULT_SEGMENT_FRAMES } else { u.int_in_range(1..=frames as u16 + 1)? };
     let anchor_every = if u.ratio(1, 4)? { Some(u.int_in_range(1..=4)?) } else { None };
-    Ok(sibap_encoder::predictive::PredictiveOptions { goal, global_step, segment_frames, anchor_every })
+    Ok(sibap_encoder::predictive::PredictiveOptions { goal, global_step, segment_frames, anchor_every, ..Default::default() })
 }
 
 /// The predictive encoder on one motion: it must not panic or build an invalid file;
 /// a file it returns is canonical, of its predicted size, declares 1.1, decodes bit
 /// for bit to the encoder's reconstruction (whole and in 7-byte pieces) and meets the
-/// error bound it was given. Option, input and infeasibility errors are fine.
+/// error bound it was given, with a peak heap within its own estimate. Option, input
+/// and infeasibility errors are fine (a motion past the default decoder limits is
+/// refused with an input error).
 pub fn encode_predictive_checks(motion: &sibap_motion::Motion, p: &sibap_encoder::predictive::PredictiveOptions) {
     use sibap_encoder::{EncodeError, Goal};
-    let out = match sibap_encoder::predictive::encode_predictive(motion, p) {
+    let estimate = sibap_encoder::predictive::estimated_peak_bytes(motion);
+    let out = within("the predictive encoder (its estimated_peak_bytes)", estimate.min(usize::MAX as u64) as usize, || {
+        sibap_encoder::predictive::encode_predictive(motion, p)
+    });
+    let out = match out {
         Ok(out) => out,
         Err(EncodeError::Container(e)) => panic!("the predictive encoder built an invalid file: {e}"),
         Err(EncodeError::Input(e)) if e.contains("internal error") => panic!("{e}"),

@@ -27,7 +27,7 @@ mod text;
 pub mod units;
 
 use std::fmt;
-use std::io::Write as _;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// A frame rate as an exact rational `num / den` frames per second.
@@ -483,6 +483,14 @@ pub fn save(motion: &Motion, path: &Path, asf_for_amc: Option<&Path>, overwrite:
 /// `overwrite` is true ([`WriteError::Exists`]); without `overwrite` the move is a
 /// hard link, which fails atomically when the target exists.
 pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), WriteError> {
+    write_atomic_with(path, overwrite, |w| w.write_all(bytes))
+}
+
+/// [`write_atomic`] with the content produced by `fill`, which writes into the
+/// temporary file (buffered) as it goes, so an output need not be held in memory
+/// first. If `fill` fails, nothing is written at `path` and its error is returned as
+/// [`WriteError::Io`] (wrap another error with `std::io::Error::other` to carry it).
+pub fn write_atomic_with(path: &Path, overwrite: bool, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<(), WriteError> {
     static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let io_err = |source| WriteError::Io { path: path.to_path_buf(), source };
     if !overwrite && path.exists() {
@@ -496,8 +504,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), Wr
     let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let tmp = dir.join(format!(".{base}.{}.{n}.tmp", std::process::id()));
     let result = (|| {
-        let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).map_err(io_err)?;
-        f.write_all(bytes).map_err(io_err)?;
+        let f = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).map_err(io_err)?;
+        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+        fill(&mut w).map_err(io_err)?;
+        let f = w.into_inner().map_err(|e| io_err(e.into_error()))?;
         f.sync_all().map_err(io_err)?;
         drop(f);
         if overwrite {

@@ -1,0 +1,207 @@
+//! Every vector of the suite through every entry point of the reference decoder and
+//! validator. A valid vector must give its expected output bit for bit everywhere; an
+//! invalid one its expected code, offset and frames-before-error everywhere; and the
+//! validator's full report (codes, severities, offsets, summary) must match the
+//! committed snapshot. This is the test command of the mutation run
+//! (`conformance/README.md`, "Mutation score").
+
+use sibap::conformance::{self as conf, ExpectEntry};
+use sibap::validator::Severity;
+use sibap::{decode, decode_into, DecodeIntoError, DecoderOptions, ErrorCode, Event, Limits, Progress, SibFile, StreamDecoder};
+use sibap_suite_check::{manifest, read};
+
+/// What a decoder reported, in order, with the data copied out.
+#[derive(Debug, PartialEq)]
+enum Logged {
+    Header(u32, u16),
+    Skeleton(String, Vec<u8>),
+    Frame(u32, Vec<u32>),
+    Skipped([u8; 4], u64, u32),
+    Lost(u32, u32),
+    End,
+}
+
+fn logged(e: Event<'_>) -> Logged {
+    match e {
+        Event::Header(h) => Logged::Header(h.frame_count, h.source_dofs),
+        Event::Skeleton(s, levels) => Logged::Skeleton(format!("{s:?}"), levels.to_vec()),
+        Event::Frame { index, values } => Logged::Frame(index, values.iter().map(|v| v.to_bits()).collect()),
+        Event::Skipped { chunk_type, offset, length } => Logged::Skipped(chunk_type, offset, length),
+        Event::Lost { first_frame, count } => Logged::Lost(first_frame, count),
+        Event::End => Logged::End,
+        _ => panic!("an event this test does not know: {e:?}"),
+    }
+}
+
+type End = Result<(), (ErrorCode, u64)>;
+
+fn push(bytes: &[u8], piece: usize) -> (Vec<Logged>, End) {
+    let mut dec = StreamDecoder::new(DecoderOptions::default());
+    let mut log = Vec::new();
+    for chunk in bytes.chunks(piece.max(1)) {
+        if let Err(e) = dec.feed(chunk, &mut |e| log.push(logged(e))) {
+            return (log, Err((e.code, e.offset)));
+        }
+    }
+    (log, dec.finish().map_err(|e| (e.code, e.offset)))
+}
+
+fn pull(bytes: &[u8], piece: usize) -> (Vec<Logged>, End) {
+    let mut dec = StreamDecoder::new(DecoderOptions::default());
+    let mut log = Vec::new();
+    for chunk in bytes.chunks(piece.max(1)) {
+        let mut input = chunk;
+        loop {
+            match dec.update(input) {
+                Err(e) => return (log, Err((e.code, e.offset))),
+                Ok((used, progress)) => {
+                    input = &input[used..];
+                    match progress {
+                        Progress::NeedMore => break,
+                        Progress::Event(e) => log.push(logged(e)),
+                    }
+                }
+            }
+        }
+    }
+    (log, dec.finish().map_err(|e| (e.code, e.offset)))
+}
+
+/// The frames of a log, as the whole-file decoder lays them out.
+fn frames_of(log: &[Logged]) -> Vec<u32> {
+    log.iter()
+        .filter_map(|l| match l {
+            Logged::Frame(_, v) => Some(v.clone()),
+            _ => None,
+        })
+        .flatten()
+        .collect()
+}
+
+fn bits(values: &[f32]) -> Vec<u32> {
+    values.iter().map(|v| v.to_bits()).collect()
+}
+
+fn expected_bits(bytes: &[u8]) -> Vec<u32> {
+    bytes.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect()
+}
+
+#[test]
+fn the_runner_passes_the_reference_on_every_vector() {
+    let m = manifest();
+    assert!(m.vectors.len() >= 271, "{} vectors", m.vectors.len());
+    for e in &m.vectors {
+        let bytes = read(&e.file);
+        let (out, skel_ignored) = match &e.expect {
+            ExpectEntry::Decode { output, .. } => (Some(read(output)), None),
+            ExpectEntry::Reject { skel_ignored_output, .. } => (None, skel_ignored_output.as_deref().map(read)),
+        };
+        let r = conf::judge(e, out.as_deref(), skel_ignored.as_deref(), &conf::reference_outcome(&bytes));
+        assert!(r.pass, "{}: {} (got {})", e.name, r.detail, r.got);
+    }
+}
+
+#[test]
+fn every_entry_point_gives_the_expected_result() {
+    for e in manifest().vectors {
+        let name = &e.name;
+        let bytes = read(&e.file);
+        let whole = decode(&bytes, DecoderOptions::default());
+        let model = SibFile::read(&bytes, &Limits::default());
+        let logs: Vec<(String, (Vec<Logged>, End))> = [1, 7, 64, bytes.len()]
+            .into_iter()
+            .map(|p| (format!("push in pieces of {p}"), push(&bytes, p)))
+            .chain([1, 13, bytes.len()].into_iter().map(|p| (format!("pull in pieces of {p}"), pull(&bytes, p))))
+            .collect();
+        match &e.expect {
+            ExpectEntry::Decode { output, frames, dofs, .. } => {
+                let want = expected_bits(&read(output));
+                let d = whole.unwrap_or_else(|err| panic!("{name}: decode rejects a valid vector: {err}"));
+                assert!(bits(&d.frames) == want, "{name}: decode output differs");
+                assert_eq!((d.header.frame_count, d.header.source_dofs), (*frames, *dofs), "{name}: header");
+                assert!(d.lost.is_empty() && d.stopped_by.is_none(), "{name}: strict decode reports loss");
+                let model = model.unwrap_or_else(|err| panic!("{name}: the model reader rejects a valid vector: {err}"));
+                assert!(bits(&model.frames()) == want, "{name}: the model reader's frames differ");
+                assert_eq!(d.skeleton, model.skeleton, "{name}: the two readers' skeletons differ");
+                let mut buf = vec![0f32; want.len()];
+                let h = decode_into(&bytes, &mut buf, DecoderOptions::default()).unwrap_or_else(|err| panic!("{name}: decode_into: {err}"));
+                assert!(bits(&buf) == want, "{name}: decode_into output differs");
+                assert!(h.header == d.header && h.lost.is_empty() && h.stopped_by.is_none(), "{name}: decode_into header or loss");
+                let mut short = vec![0f32; want.len() + 1];
+                assert!(
+                    matches!(decode_into(&bytes, &mut short, DecoderOptions::default()), Err(DecodeIntoError::OutputSize { needed, got }) if needed == want.len() && got == want.len() + 1),
+                    "{name}: decode_into with a buffer one value too long"
+                );
+                let (reference_log, _) = &logs[0].1;
+                for (how, (log, end)) in &logs {
+                    assert_eq!(*end, Ok(()), "{name}: {how}");
+                    assert!(frames_of(log) == want, "{name}: {how}: frames differ");
+                    assert_eq!(log, reference_log, "{name}: {how}: events differ from one-byte pieces");
+                    assert_eq!(log.last(), Some(&Logged::End), "{name}: {how}: no End event");
+                    assert_eq!(log.first(), Some(&Logged::Header(*frames, *dofs)), "{name}: {how}: Header first");
+                    let skel = log.iter().find_map(|l| if let Logged::Skeleton(s, levels) = l { Some((s.clone(), levels.clone())) } else { None });
+                    assert_eq!(skel, d.skeleton.as_ref().map(|(s, l)| (format!("{s:?}"), l.clone())), "{name}: {how}: skeleton event");
+                    let indices: Vec<u32> = log.iter().filter_map(|l| if let Logged::Frame(i, _) = l { Some(*i) } else { None }).collect();
+                    assert!(indices.iter().copied().eq(0..*frames), "{name}: {how}: frame indices");
+                }
+            }
+            ExpectEntry::Reject { error, offset, frames_before_error, .. } => {
+                let want = (ErrorCode::from_name(error).expect("a known code"), *offset);
+                assert_eq!(whole.as_ref().err().map(|x| (x.code, x.offset)), Some(want), "{name}: decode");
+                assert_eq!(model.as_ref().err().map(|x| (x.code, x.offset)), Some(want), "{name}: the model reader");
+                for (how, (log, end)) in &logs {
+                    assert_eq!(*end, Err(want), "{name}: {how}");
+                    let frames = log.iter().filter(|l| matches!(l, Logged::Frame(..))).count() as u32;
+                    assert_eq!(frames, *frames_before_error, "{name}: {how}: frames output before the error");
+                }
+                let needed = sibap::read_header(&bytes, &Limits::default()).map(|h| h.frame_count as usize * h.source_dofs as usize);
+                let mut buf = vec![0f32; needed.as_ref().copied().unwrap_or(0)];
+                match decode_into(&bytes, &mut buf, DecoderOptions::default()) {
+                    Err(DecodeIntoError::File(x)) => assert_eq!((x.code, x.offset), want, "{name}: decode_into"),
+                    other => panic!("{name}: decode_into: {other:?}"),
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_validator_agrees_with_every_vector() {
+    for e in manifest().vectors {
+        let r = sibap::validator::validate(&read(&e.file));
+        let errors: Vec<_> = r.issues.iter().filter(|i| i.severity == Severity::Error).collect();
+        assert_eq!(r.errors, errors.len(), "{}: error count", e.name);
+        assert_eq!(r.warnings, r.issues.iter().filter(|i| i.severity == Severity::Warning).count(), "{}: warning count", e.name);
+        assert_eq!(r.infos, r.issues.iter().filter(|i| i.severity == Severity::Info).count(), "{}: info count", e.name);
+        match &e.expect {
+            ExpectEntry::Decode { frames, dofs, .. } => {
+                assert!(r.valid && errors.is_empty(), "{}: errors on a valid vector: {errors:?}", e.name);
+                let s = r.summary.as_ref().unwrap_or_else(|| panic!("{}: no summary", e.name));
+                assert_eq!((s.frames, s.source_dofs), (*frames, *dofs), "{}: summary", e.name);
+            }
+            ExpectEntry::Reject { error, offset, .. } => {
+                assert!(!r.valid, "{}", e.name);
+                assert_eq!(errors.len(), 1, "{}: exactly one error: {errors:?}", e.name);
+                assert_eq!((errors[0].code.as_str(), errors[0].offset), (error.as_str(), *offset), "{}", e.name);
+            }
+        }
+    }
+}
+
+/// The validator's whole report on every vector, messages aside (their wording is
+/// not pinned): each warning and info with its offset, and the summary.
+#[test]
+fn validator_reports_snapshot() {
+    let mut all = serde_json::Map::new();
+    for e in manifest().vectors {
+        let r = sibap::validator::validate(&read(&e.file));
+        let mut v = serde_json::to_value(&r).expect("a report serialises");
+        let o = v.as_object_mut().expect("an object");
+        o.remove("validator");
+        for i in o.get_mut("issues").and_then(|i| i.as_array_mut()).expect("issues") {
+            i.as_object_mut().expect("an issue").remove("message");
+        }
+        all.insert(e.name.clone(), v);
+    }
+    insta::assert_json_snapshot!("validator_reports", all);
+}
