@@ -114,7 +114,8 @@ pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
         notes.push(format!("frame rate {}/{} differs from the source's {}", decoded.header.frame_rate.num, decoded.header.frame_rate.den, motion.frame_rate));
     }
 
-    // 3. The unit: --cm-per-unit, else the source's, else THEIR.sib's skel chunk.
+    // 3. The unit: --cm-per-unit, else the source's, else THEIR.sib's skel chunk,
+    // else (CMU-style BVH) the scale inferred as `encode` infers it.
     let sib_scale = decoded.skeleton.as_ref().and_then(|(s, _)| s.cm_per_unit).filter(|c| c.is_finite() && *c > 0.0);
     let mut scale_source = "unknown";
     if let Some(skel) = motion.skeleton.as_mut() {
@@ -123,7 +124,10 @@ pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
             (Some(c), _, _) => (Some(c), "--cm-per-unit"),
             (None, Some(c), _) => (Some(c), "the source skeleton"),
             (None, None, Some(c)) => (Some(c), "the skel chunk of the SIB file"),
-            _ => (None, "unknown"),
+            _ => match sibap_motion::units::infer_bvh_cm_per_unit(skel) {
+                Some((c, _)) => (Some(c), "INFERRED (CMU-style BVH joint names and rest height; --cm-per-unit overrides)"),
+                None => (None, "unknown"),
+            },
         };
         if let Some(c) = a.cm_per_unit {
             if !(c.is_finite() && c > 0.0) {

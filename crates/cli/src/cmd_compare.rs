@@ -119,6 +119,9 @@ fn collect_inputs(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
 fn load(path: &Path, asf: Option<&Path>) -> anyhow::Result<Motion> {
     let asf = if Format::from_path(path) == Some(Format::Amc) { asf } else { None };
     let mut m = motion::load(path, asf, None).map_err(|e| anyhow::anyhow!("{e}"))?;
+    // The scale as `encode` settles it (declared, else inferred for CMU-style BVH), so
+    // that errors are in cm wherever `encode` reports cm.
+    motion::units::resolve(&mut m, None);
     // A readable, unique-enough name: the file name.
     m.name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
     Ok(m)

@@ -81,7 +81,9 @@ pub fn view(a: ViewArgs) -> anyhow::Result<ExitCode> {
     let (motion, name) = match &original_path {
         None => (sibap_motion::demo::walk(), "built-in demo walk".to_string()),
         Some(p) => {
-            let (m, _) = crate::cmd_motion::load(p, a.asf.as_deref(), a.fps)?;
+            let (mut m, _) = crate::cmd_motion::load(p, a.asf.as_deref(), a.fps)?;
+            // The scale as `encode` settles it (inferred for CMU-style BVH).
+            sibap_motion::units::resolve(&mut m, None);
             (m, file_name(p))
         }
     };

@@ -280,3 +280,31 @@ fn outputs_are_checked_before_anything_is_written() {
     let e = fails_one_line(&["convert", s(&chain), s(&dir.path().join("x.f32"))]);
     assert!(e.contains("extension"), "{e}");
 }
+
+/// `sibap check` settles the scale as `encode` does: a SIB file without `skel` (a
+/// third-party encoder's) checked against a CMU-style BVH is measured in cm, with the
+/// scale flagged as inferred.
+#[test]
+fn check_infers_a_cmu_style_bvh_scale() {
+    let c = corpus();
+    let dir = temp();
+    let sib = dir.path().join("x.sib");
+    let clip = c.join("bvh/131_01.bvh");
+    assert!(run(&["encode", s(&clip), "-o", s(&sib), "--force"]).status.success());
+    // Without its skel chunk (chunks are CRC'd one by one, so the rest stays valid).
+    let bytes = std::fs::read(&sib).unwrap();
+    let mut bare = bytes[..8].to_vec();
+    let mut at = 8;
+    while at + 12 <= bytes.len() {
+        let len = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+        if &bytes[at + 4..at + 8] != b"skel" {
+            bare.extend_from_slice(&bytes[at..at + 12 + len]);
+        }
+        at += 12 + len;
+    }
+    let bare_path = dir.path().join("bare.sib");
+    std::fs::write(&bare_path, &bare).unwrap();
+    let v = ok_json(&["check", s(&clip), s(&bare_path), "--json"]);
+    let text = v.to_string();
+    assert!(text.contains("INFERRED") && text.contains("\"cm\""), "{v}");
+}

@@ -205,3 +205,152 @@ fn validator_reports_snapshot() {
     }
     insta::assert_json_snapshot!("validator_reports", all);
 }
+
+/// `(offset of the length field, type, payload length)` of every chunk, read
+/// without the library.
+fn chunks(bytes: &[u8]) -> Vec<(u64, [u8; 4], u32)> {
+    let mut out = Vec::new();
+    let mut at = 8usize;
+    while at + 12 <= bytes.len() {
+        let len = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap());
+        out.push((at as u64, bytes[at + 4..at + 8].try_into().unwrap(), len));
+        at += 12 + len as usize;
+    }
+    out
+}
+
+/// Every reference entry point with `limits`: the whole-file decoder, the streaming
+/// decoder in one-byte pieces, the model reader and the validator agree on one
+/// result, which is returned.
+fn with_limits(bytes: &[u8], limits: Limits, what: &str) -> End {
+    let opts = DecoderOptions::default().with_limits(limits);
+    let whole = decode(bytes, opts).map(|_| ()).map_err(|e| (e.code, e.offset));
+    let mut dec = StreamDecoder::new(opts);
+    let mut streamed = Ok(());
+    for b in bytes.chunks(1) {
+        if let Err(e) = dec.feed(b, &mut |_| {}) {
+            streamed = Err((e.code, e.offset));
+            break;
+        }
+    }
+    if streamed.is_ok() {
+        streamed = dec.finish().map_err(|e| (e.code, e.offset));
+    }
+    let model = SibFile::read(bytes, &limits).map(|_| ()).map_err(|e| (e.code, e.offset));
+    let report = sibap::validator::validate_with(bytes, &limits);
+    let validated = match report.issues.iter().find(|i| i.severity == Severity::Error) {
+        None => Ok(()),
+        Some(i) => Err((ErrorCode::from_name(&i.code).expect("a spec code"), i.offset)),
+    };
+    assert_eq!(whole, streamed, "{what}: whole and streaming");
+    assert_eq!(whole, model, "{what}: decoder and model reader");
+    assert_eq!(whole, validated, "{what}: decoder and validator");
+    whole
+}
+
+/// Spec 8, [R-LIMIT-1]: each limit set one below a valid vector's value rejects it
+/// with `LIMIT_EXCEEDED` at the field (the decoded size at `frame_count`; a chunk
+/// length at its `length` field, the first chunk past the limit; `J` at `skel`'s
+/// `joint_count`), and set equal to the value accepts it.
+#[test]
+fn every_limit_is_applied_at_its_field_and_equality_passes() {
+    let mut checked = [0usize; 5];
+    for e in manifest().vectors {
+        let ExpectEntry::Decode { .. } = &e.expect else { continue };
+        let bytes = read(&e.file);
+        let h = sibap::read_header(&bytes, &Limits::default()).unwrap();
+        let (n, big_m) = (h.frame_count, h.source_dofs as u32);
+        let exceeded = |at: u64| Err((ErrorCode::LimitExceeded, at));
+        let name = &e.name;
+        let d = Limits::default();
+        if n > 1 {
+            assert_eq!(with_limits(&bytes, d.with_max_frames(n - 1), &format!("{name}: n - 1")), exceeded(16 + 12));
+            checked[0] += 1;
+        }
+        assert_eq!(with_limits(&bytes, d.with_max_frames(n), &format!("{name}: n")), Ok(()));
+        if big_m > 1 {
+            assert_eq!(with_limits(&bytes, d.with_max_source_dofs(big_m - 1), &format!("{name}: M - 1")), exceeded(16 + 16));
+            checked[1] += 1;
+        }
+        assert_eq!(with_limits(&bytes, d.with_max_source_dofs(big_m), &format!("{name}: M")), Ok(()));
+        let decoded = 4 * n as u64 * big_m as u64;
+        assert_eq!(with_limits(&bytes, d.with_max_decoded_bytes(decoded - 1), &format!("{name}: 4nM - 1")), exceeded(16 + 12));
+        assert_eq!(with_limits(&bytes, d.with_max_decoded_bytes(decoded), &format!("{name}: 4nM")), Ok(()));
+        checked[2] += 1;
+        let list = chunks(&bytes);
+        let longest = list.iter().map(|c| c.2).max().unwrap();
+        if longest > 0 {
+            let first_past = list.iter().find(|c| c.2 == longest).unwrap().0;
+            assert_eq!(with_limits(&bytes, d.with_max_chunk_bytes(longest - 1), &format!("{name}: chunk - 1")), exceeded(first_past));
+            checked[3] += 1;
+        }
+        assert_eq!(with_limits(&bytes, d.with_max_chunk_bytes(longest), &format!("{name}: chunk")), Ok(()));
+        if let Some(&(at, _, _)) = list.iter().find(|c| &c.1 == b"skel") {
+            let joints = u16::from_le_bytes([bytes[at as usize + 8 + 2], bytes[at as usize + 8 + 3]]) as u32;
+            assert_eq!(with_limits(&bytes, d.with_max_joints(joints - 1), &format!("{name}: J - 1")), exceeded(at + 8 + 2));
+            assert_eq!(with_limits(&bytes, d.with_max_joints(joints), &format!("{name}: J")), Ok(()));
+            checked[4] += 1;
+        }
+    }
+    assert!(checked.iter().all(|&c| c >= 5), "limits exercised on too few vectors: {checked:?}");
+}
+
+/// Spec 7.3, the reference decoder's recovery mode: a `SEGM` whose CRC fails is
+/// skipped, and so is every following `SEGM` up to the next anchored one, where
+/// decoding resumes; the frames in between are reported lost (to `n` when no anchor
+/// follows), every other frame is the intact file's. Checked for every segment of
+/// every valid vector with anchors, through `decode`, `decode_into` and the streaming
+/// decoder's `Lost` events.
+#[test]
+fn recovery_resumes_at_the_next_anchor() {
+    let mut damaged = 0;
+    for e in manifest().vectors {
+        let ExpectEntry::Decode { output, .. } = &e.expect else { continue };
+        let bytes = read(&e.file);
+        let clean = expected_bits(&read(output));
+        let h = sibap::read_header(&bytes, &Limits::default()).unwrap();
+        let (n, m) = (h.frame_count, h.source_dofs as usize);
+        let segs: Vec<(u64, u32, u32, bool)> = chunks(&bytes)
+            .into_iter()
+            .filter(|c| &c.1 == b"SEGM")
+            .map(|(at, _, len)| {
+                let p = at as usize + 8;
+                (at, len, u32::from_le_bytes(bytes[p..p + 4].try_into().unwrap()), bytes[p + 7] & 1 == 1)
+            })
+            .collect();
+        if !segs.iter().any(|s| s.3) {
+            continue;
+        }
+        let opts = DecoderOptions::default().with_recovery(sibap::Recovery::ResumeAtAnchor);
+        for (k, &(at, len, first, _)) in segs.iter().enumerate() {
+            let mut b = bytes.clone();
+            b[at as usize + 8 + len as usize] ^= 0x5A; // the CRC's first byte
+            let resume = segs[k + 1..].iter().find(|s| s.3).map_or(n, |s| s.2);
+            let what = format!("{}: segment {k} damaged", e.name);
+            let d = decode(&b, opts).unwrap_or_else(|err| panic!("{what}: {err}"));
+            assert_eq!(d.lost, vec![first..resume], "{what}: lost ranges");
+            let got = bits(&d.frames);
+            for i in 0..n as usize {
+                let want = if (first..resume).contains(&(i as u32)) { first as usize - 1 } else { i };
+                assert!(got[i * m..(i + 1) * m] == clean[want * m..(want + 1) * m], "{what}: frame {i}");
+            }
+            let mut buf = vec![0f32; n as usize * m];
+            let into = decode_into(&b, &mut buf, opts).unwrap_or_else(|err| panic!("{what}: decode_into: {err}"));
+            assert!(into.lost == d.lost && bits(&buf) == got, "{what}: decode_into");
+            let mut dec = StreamDecoder::new(opts);
+            let mut events = Vec::new();
+            for piece in b.chunks(1) {
+                dec.feed(piece, &mut |ev| {
+                    if let Event::Lost { first_frame, count } = ev {
+                        events.push(first_frame..first_frame + count);
+                    }
+                })
+                .unwrap();
+            }
+            dec.finish().unwrap();
+            assert_eq!(events, d.lost, "{what}: streaming Lost events");
+            damaged += 1;
+        }
+    }
+    assert!(damaged >= 5, "{damaged} damaged segments checked");
+}
