@@ -86,14 +86,25 @@ impl SegCounts {
 
 /// File sizes for `F = 0..=m` with one segment length (`constant` = the file without
 /// segments: signature, `HEAD`, `skel`, `DONE`), and the number of sparse segments.
-pub fn sizes_for_all_f(prep: &Prepared, fl: &FloatLane, il: &IndexLane, constant: u64, width: usize, anchor_every: Option<u32>) -> Vec<(u64, u32)> {
+/// An `F` with a segment payload over `max_payload` (the chunk limit the file must
+/// keep to, spec 12.2) gets the size `u64::MAX`, so that a search takes it last.
+pub fn sizes_for_all_f(
+    prep: &Prepared,
+    fl: &FloatLane,
+    il: &IndexLane,
+    constant: u64,
+    width: usize,
+    anchor_every: Option<u32>,
+    max_payload: usize,
+) -> Vec<(u64, u32)> {
     let m = prep.m();
     let mut out = vec![(constant, 0u32); m + 1];
     for s in 0..il.tables.len() {
         let c = SegCounts::new(prep, fl, il, s, anchored(anchor_every, s));
         for (f, slot) in out.iter_mut().enumerate() {
             let (d, sp) = c.payloads(m, width, f);
-            slot.0 += (CHUNK_OVERHEAD + d.min(sp)) as u64;
+            let payload = d.min(sp);
+            slot.0 = if payload > max_payload { u64::MAX } else { slot.0.saturating_add((CHUNK_OVERHEAD + payload) as u64) };
             slot.1 += (sp < d) as u32;
         }
     }
@@ -173,4 +184,39 @@ pub fn build_segments(prep: &Prepared, fl: &FloatLane, il: &IndexLane, header: &
         segments.push(Segment { first_frame: first as u32, rows: rows as u16, anchor, table: entries, body });
     }
     segments
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::search::KContext;
+    use crate::{Settings, Variant};
+
+    /// An `F` whose largest segment payload is over the chunk limit gets `u64::MAX`
+    /// (the search then takes it last); every other `F` keeps its exact size.
+    #[test]
+    fn sizes_past_the_chunk_limit_are_never_preferred() {
+        let motion = sibap_motion::demo::walk_frames(300);
+        let prep = Prepared::new(&motion, Variant::Improved).unwrap();
+        let settings = Settings::improved();
+        let kc = KContext::new(&prep, &settings, 0.1);
+        let nd = 120u16;
+        let il = kc.index_lane(&prep, &settings, nd);
+        let (m, w) = (prep.m(), 1);
+        let free = sizes_for_all_f(&prep, &kc.float, &il, 100, w, None, usize::MAX);
+        let largest = |f: usize| (0..il.tables.len()).map(|s| SegCounts::new(&prep, &kc.float, &il, s, false).payloads(m, w, f)).map(|(d, sp)| d.min(sp)).max().unwrap();
+        // A limit between the payloads of F = 0 and F = m (more floats, larger rows).
+        let limit = (largest(0) + largest(m)) / 2;
+        let capped = sizes_for_all_f(&prep, &kc.float, &il, 100, w, None, limit);
+        let mut over = 0;
+        for f in 0..=m {
+            if largest(f) > limit {
+                assert_eq!(capped[f].0, u64::MAX, "F = {f}");
+                over += 1;
+            } else {
+                assert_eq!(capped[f], free[f], "F = {f}");
+            }
+        }
+        assert!(over > 0 && over <= m, "{over} of {} over the limit", m + 1);
+    }
 }

@@ -46,6 +46,15 @@ pub(crate) fn write_limits(p: Portability) -> Limits {
     }
 }
 
+/// The largest segment payload a file may have: the default chunk limit, unless
+/// non-portable files are allowed (then the format's `u32` length).
+pub(crate) fn max_chunk_payload(p: Portability) -> usize {
+    match p {
+        Portability::DefaultLimits => Limits::default().max_chunk_bytes as usize,
+        Portability::AllowNonportable => u32::MAX as usize,
+    }
+}
+
 /// A joint's name as a message shows it: quoted, and cut after 40 characters.
 fn shown(name: &str) -> String {
     let mut s: String = name.chars().take(40).collect();
