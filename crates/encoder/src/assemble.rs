@@ -204,7 +204,8 @@ mod tests {
         let il = kc.index_lane(&prep, &settings, nd);
         let (m, w) = (prep.m(), 1);
         let free = sizes_for_all_f(&prep, &kc.float, &il, 100, w, None, usize::MAX);
-        let largest = |f: usize| (0..il.tables.len()).map(|s| SegCounts::new(&prep, &kc.float, &il, s, false).payloads(m, w, f)).map(|(d, sp)| d.min(sp)).max().unwrap();
+        let largest =
+            |f: usize| (0..il.tables.len()).map(|s| SegCounts::new(&prep, &kc.float, &il, s, false).payloads(m, w, f)).map(|(d, sp)| d.min(sp)).max().unwrap();
         // A limit between the payloads of F = 0 and F = m (more floats, larger rows).
         let limit = (largest(0) + largest(m)) / 2;
         let capped = sizes_for_all_f(&prep, &kc.float, &il, 100, w, None, limit);

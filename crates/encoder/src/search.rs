@@ -222,7 +222,8 @@ enum Phase1 {
 fn phase1(s: &Searcher, kc: &KContext, ki: usize, space: &SearchSpace, mode: Phase1) -> Vec<Row> {
     let per_nd = par_map(&space.nds, |&nd| {
         let il = kc.index_lane(s.prep, s.settings, nd);
-        let sizes = sizes_for_all_f(s.prep, &kc.float, &il, s.constant, s.width, s.settings.anchor_every, super::portable::max_chunk_payload(s.settings.portability));
+        let sizes =
+            sizes_for_all_f(s.prep, &kc.float, &il, s.constant, s.width, s.settings.anchor_every, super::portable::max_chunk_payload(s.settings.portability));
         let bounds = match mode {
             Phase1::Bounds { want_max } => Some(s.eval.bounds_for_all_f(s.prep, &kc.float, &il, kc.sweep.as_ref(), want_max)),
             Phase1::SizesOnly | Phase1::Measure => None,
@@ -670,7 +671,8 @@ struct GroupBest {
 /// error bounds: increasing size, the first candidate proven or measured feasible).
 fn best_of_group(s: &Searcher, kc: &KContext, ki: usize, nd: u16, fdfs: &[u16], goal: &Goal, raw: f64) -> GroupBest {
     let il = kc.index_lane(s.prep, s.settings, nd);
-    let sizes = sizes_for_all_f(s.prep, &kc.float, &il, s.constant, s.width, s.settings.anchor_every, super::portable::max_chunk_payload(s.settings.portability));
+    let sizes =
+        sizes_for_all_f(s.prep, &kc.float, &il, s.constant, s.width, s.settings.anchor_every, super::portable::max_chunk_payload(s.settings.portability));
     let want_max = matches!(goal, Goal::MaxErrorCm(_));
     let first = s.eval.bounds_for_all_f(s.prep, &kc.float, &il, kc.sweep.as_ref(), want_max);
     let mut rows: Vec<Row> = fdfs

@@ -40,10 +40,22 @@ fn push(bytes: &[u8], piece: usize) -> (Vec<Logged>, End) {
     let mut log = Vec::new();
     for chunk in bytes.chunks(piece.max(1)) {
         if let Err(e) = dec.feed(chunk, &mut |e| log.push(logged(e))) {
+            assert!(!dec.is_done(), "a failed decoder is not done");
+            // A failed decoder stays failed, with the same error.
+            assert_eq!(dec.feed(&[], &mut |_| {}).unwrap_err(), e, "feed after the failure");
+            assert_eq!(dec.finish().unwrap_err(), e, "finish after the failure");
             return (log, Err((e.code, e.offset)));
         }
+        // The header is known from the Header event on, until DONE ends the body.
+        let header_seen = log.iter().any(|l| matches!(l, Logged::Header(..)));
+        assert_eq!(dec.header().is_some(), header_seen && !dec.is_done(), "header() after the Header event");
+        if let (Some(h), Some(Logged::Header(n, m))) = (dec.header(), log.first()) {
+            assert_eq!((h.frame_count, h.source_dofs), (*n, *m), "header() is the file's");
+        }
     }
-    (log, dec.finish().map_err(|e| (e.code, e.offset)))
+    let end = dec.finish().map_err(|e| (e.code, e.offset));
+    assert_eq!(dec.is_done(), end.is_ok(), "is_done() after finish");
+    (log, end)
 }
 
 fn pull(bytes: &[u8], piece: usize) -> (Vec<Logged>, End) {
@@ -89,7 +101,7 @@ fn expected_bits(bytes: &[u8]) -> Vec<u32> {
 #[test]
 fn the_runner_passes_the_reference_on_every_vector() {
     let m = manifest();
-    assert!(m.vectors.len() >= 271, "{} vectors", m.vectors.len());
+    assert!(m.vectors.len() >= 277, "{} vectors", m.vectors.len());
     for e in &m.vectors {
         let bytes = read(&e.file);
         let (out, skel_ignored) = match &e.expect {
@@ -128,10 +140,14 @@ fn every_entry_point_gives_the_expected_result() {
                 assert!(bits(&buf) == want, "{name}: decode_into output differs");
                 assert!(h.header == d.header && h.lost.is_empty() && h.stopped_by.is_none(), "{name}: decode_into header or loss");
                 let mut short = vec![0f32; want.len() + 1];
-                assert!(
-                    matches!(decode_into(&bytes, &mut short, DecoderOptions::default()), Err(DecodeIntoError::OutputSize { needed, got }) if needed == want.len() && got == want.len() + 1),
-                    "{name}: decode_into with a buffer one value too long"
-                );
+                match decode_into(&bytes, &mut short, DecoderOptions::default()) {
+                    Err(e @ DecodeIntoError::OutputSize { needed, got }) if needed == want.len() && got == want.len() + 1 => {
+                        let text = e.to_string();
+                        assert!(text.contains(&needed.to_string()) && text.contains(&got.to_string()), "{name}: {text}");
+                        assert!(std::error::Error::source(&e).is_none());
+                    }
+                    other => panic!("{name}: decode_into with a buffer one value too long: {other:?}"),
+                }
                 let (reference_log, _) = &logs[0].1;
                 for (how, (log, end)) in &logs {
                     assert_eq!(*end, Ok(()), "{name}: {how}");
@@ -157,7 +173,13 @@ fn every_entry_point_gives_the_expected_result() {
                 let needed = sibap::read_header(&bytes, &Limits::default()).map(|h| h.frame_count as usize * h.source_dofs as usize);
                 let mut buf = vec![0f32; needed.as_ref().copied().unwrap_or(0)];
                 match decode_into(&bytes, &mut buf, DecoderOptions::default()) {
-                    Err(DecodeIntoError::File(x)) => assert_eq!((x.code, x.offset), want, "{name}: decode_into"),
+                    Err(e @ DecodeIntoError::File(_)) => {
+                        let DecodeIntoError::File(x) = &e else { unreachable!() };
+                        assert_eq!((x.code, x.offset), want, "{name}: decode_into");
+                        // Its text and source are the file error's.
+                        assert_eq!(e.to_string(), x.to_string(), "{name}: decode_into error text");
+                        assert_eq!(std::error::Error::source(&e).map(|s| s.to_string()), Some(x.to_string()), "{name}: source");
+                    }
                     other => panic!("{name}: decode_into: {other:?}"),
                 }
             }
@@ -188,8 +210,9 @@ fn the_validator_agrees_with_every_vector() {
     }
 }
 
-/// The validator's whole report on every vector, messages aside (their wording is
-/// not pinned): each warning and info with its offset, and the summary.
+/// The validator's whole report on every vector: each issue with its code, severity,
+/// offset and message (the counts and first positions the messages give are part of
+/// the report), and the summary.
 #[test]
 fn validator_reports_snapshot() {
     let mut all = serde_json::Map::new();
@@ -198,9 +221,9 @@ fn validator_reports_snapshot() {
         let mut v = serde_json::to_value(&r).expect("a report serialises");
         let o = v.as_object_mut().expect("an object");
         o.remove("validator");
-        for i in o.get_mut("issues").and_then(|i| i.as_array_mut()).expect("issues") {
-            i.as_object_mut().expect("an issue").remove("message");
-        }
+        // The text form `sibap validate` prints, line by line.
+        let text: Vec<serde_json::Value> = r.to_text(&e.name).lines().map(|l| serde_json::Value::String(l.trim_end().to_string())).collect();
+        o.insert("text".into(), serde_json::Value::Array(text));
         all.insert(e.name.clone(), v);
     }
     insta::assert_json_snapshot!("validator_reports", all);
@@ -329,6 +352,7 @@ fn recovery_resumes_at_the_next_anchor() {
             let what = format!("{}: segment {k} damaged", e.name);
             let d = decode(&b, opts).unwrap_or_else(|err| panic!("{what}: {err}"));
             assert_eq!(d.lost, vec![first..resume], "{what}: lost ranges");
+            assert_eq!(d.lost_frames(), (resume - first) as u64, "{what}: lost_frames");
             let got = bits(&d.frames);
             for i in 0..n as usize {
                 let want = if (first..resume).contains(&(i as u32)) { first as usize - 1 } else { i };
@@ -336,7 +360,7 @@ fn recovery_resumes_at_the_next_anchor() {
             }
             let mut buf = vec![0f32; n as usize * m];
             let into = decode_into(&b, &mut buf, opts).unwrap_or_else(|err| panic!("{what}: decode_into: {err}"));
-            assert!(into.lost == d.lost && bits(&buf) == got, "{what}: decode_into");
+            assert!(into.lost == d.lost && into.lost_frames() == d.lost_frames() && bits(&buf) == got, "{what}: decode_into");
             let mut dec = StreamDecoder::new(opts);
             let mut events = Vec::new();
             for piece in b.chunks(1) {
@@ -353,4 +377,50 @@ fn recovery_resumes_at_the_next_anchor() {
         }
     }
     assert!(damaged >= 5, "{damaged} damaged segments checked");
+}
+
+/// `Recovery::Salvage` (the reference's own mode beyond spec 7.3): a valid vector cut
+/// at the end of each of its chunks after `HEAD` keeps the frames of its complete
+/// segments; the rest of the `n` frames repeat the last of them and are lost, and the
+/// decode stops with `TRUNCATED`, through `decode` and `decode_into` alike. Strict
+/// mode refuses every cut.
+#[test]
+fn salvage_keeps_the_complete_segments_of_a_cut_file() {
+    let mut cuts = 0;
+    for e in manifest().vectors {
+        let ExpectEntry::Decode { output, .. } = &e.expect else { continue };
+        let bytes = read(&e.file);
+        let clean = expected_bits(&read(output));
+        let h = sibap::read_header(&bytes, &Limits::default()).unwrap();
+        let (n, m) = (h.frame_count, h.source_dofs as usize);
+        let list = chunks(&bytes);
+        // After chunk k: the frames decoded so far are 1 + the rows of the SEGMs up to k.
+        let mut done = 1u32;
+        for &(at, ty, len) in &list[..list.len() - 1] {
+            if &ty == b"SEGM" {
+                done += u16::from_le_bytes([bytes[at as usize + 8 + 4], bytes[at as usize + 8 + 5]]) as u32;
+            }
+            let end = at as usize + 12 + len as usize;
+            let cut = &bytes[..end];
+            let what = format!("{} cut after the chunk at {at}", e.name);
+            let opts = DecoderOptions::default().with_recovery(sibap::Recovery::Salvage);
+            let d = decode(cut, opts).unwrap_or_else(|err| panic!("{what}: {err}"));
+            let stop = d.stopped_by.as_ref().unwrap_or_else(|| panic!("{what}: no stop"));
+            assert_eq!((stop.code, stop.offset), (ErrorCode::Truncated, end as u64), "{what}");
+            let want_lost: Vec<std::ops::Range<u32>> = if done < n { vec![done..n] } else { vec![] };
+            assert_eq!(d.lost, want_lost, "{what}: lost");
+            let got = bits(&d.frames);
+            assert_eq!(got.len(), n as usize * m, "{what}: n rows");
+            for i in 0..n as usize {
+                let want = i.min(done as usize - 1);
+                assert!(got[i * m..(i + 1) * m] == clean[want * m..(want + 1) * m], "{what}: frame {i}");
+            }
+            let mut buf = vec![0f32; n as usize * m];
+            let into = decode_into(cut, &mut buf, opts).unwrap_or_else(|err| panic!("{what}: decode_into: {err}"));
+            assert!(into.lost == d.lost && into.stopped_by == d.stopped_by && bits(&buf) == got, "{what}: decode_into");
+            assert!(decode(cut, DecoderOptions::default()).is_err(), "{what}: strict mode accepts a cut file");
+            cuts += 1;
+        }
+    }
+    assert!(cuts > 100, "{cuts} cuts");
 }

@@ -316,6 +316,20 @@ pub(crate) fn invalid_segments(b: &mut Builder) {
             ErrorCode::NonFinite,
             g.payload_at(1) + (d + 3 * row_len + 4) as u64,
         );
+        // With F > 0 a dense row's indices follow its floats: the offset of a bad
+        // index is counted past them (a decoder that checks indices per row must add
+        // the 4F bytes; found by the mutation run, conformance/README.md).
+        let mut g = g0.clone();
+        let spot = d + 3 * row_len + 4 * 2 + 1;
+        g.chunks[1].payload[spot] = c.segs[0].table.len() as u8;
+        b.invalid_file(
+            "x-index-dense-after-floats",
+            "a dense index (row 3, column 3, after the 2 float columns) equal to table_len (8)",
+            &["R-SEG-9", "R-SEG-8"],
+            &g,
+            ErrorCode::IndexOutOfRange,
+            g.payload_at(1) + spot as u64,
+        );
         // Sparse: find the first row whose column 0 is present.
         let s2 = &c.segs[2];
         let mut q = s2.data_at();

@@ -368,4 +368,83 @@ pub(crate) fn valid_vectors(b: &mut Builder) {
             &Clip { head, skel: None, segs },
         );
     }
+    // Validator advice edges, found by the mutation run (conformance/README.md,
+    // "Mutation score"): each is valid; what the validator says of it is pinned by
+    // crates/suite-check's snapshot.
+    {
+        // b = 12 but every coded column is a float column: no index at all, so
+        // W_INDEX_WIDER_THAN_NEEDED does not apply.
+        let head = Head::new(0, 12, 9, 3, vec![0, 1, 2], 3, 4, pose(3, 91));
+        let cells = |r0: usize| (0..4).map(|r| (0..3).map(|j| Cell::F(0.25 * ((r0 + r) * 3 + j) as f32)).collect()).collect::<Vec<Vec<Cell>>>();
+        let segs = vec![Seg::new(1, 0, None, vec![], cells(0)), Seg::new(5, 0, None, vec![], cells(4))];
+        b.valid(
+            "v-dense-b12-floats-only",
+            "b = 12 with F = m: no index is stored, the tables are empty (L = 0)",
+            &["R-HEAD-3", "R-SEG-5", "R-SEG-8"],
+            &Clip { head, skel: None, segs },
+        );
+    }
+    {
+        // Unused entries in the table of an anchored segment: the table starts after
+        // the anchor (the warning's offset).
+        let head = head_basic(17, 4, 0, 8, 8);
+        let mut segs = gen_segments(&head, 27, |_| Plan { sparse: false, anchor: true, table_len: 6, drop: 0 });
+        segs[1].table.extend_from_slice(&[100.0, 200.0]);
+        segs[1].table_len += 2;
+        b.valid(
+            "v-table-unused-anchored",
+            "an anchored segment whose table has entries no index uses: valid (the validator warns at the table)",
+            &["R-SEG-5", "R-SEG-6"],
+            &Clip { head, skel: None, segs },
+        );
+    }
+    {
+        // Sparse segments that would be smaller dense (one value dropped in eight
+        // rows of six): with -0.0 in the table (a dropped index becomes -0.0), with
+        // only +0.0 while the dropped value is -0.0 (dense needs one more entry), and
+        // with a full table of b = 1 and no zero (dense impossible: no advice).
+        let sparse_seg = |table: Vec<f32>, keep: u16| {
+            let cells: Vec<Vec<Cell>> = (0..8)
+                .map(|r| {
+                    (0..6)
+                        .map(|j| {
+                            if r == 0 && j == 4 {
+                                Cell::Drop
+                            } else if j == 0 {
+                                Cell::F(0.5)
+                            } else {
+                                Cell::I(((r + j) as u16) % keep)
+                            }
+                        })
+                        .collect()
+                })
+                .collect();
+            Seg::new(1, 1, None, table, cells)
+        };
+        let mut p = pose(6, 92);
+        let head = Head::new(0, 8, 9, 6, (0..6).collect(), 1, 8, p.clone());
+        b.valid(
+            "v-sparse-dense-smaller",
+            "a sparse segment (F = 1) dropping one value (row 0) in 8 rows: dense, with its -0.0 entry for the dropped index, would be smaller (validator info)",
+            &["R-SEG-3", "R-SEG-11"],
+            &Clip { head, skel: None, segs: vec![sparse_seg(vec![-0.0, 0.5, 0.25], 3)] },
+        );
+        // The dropped column's pose value is -0.0: +0.0 would turn it into +0.0, so
+        // dense needs a -0.0 entry more.
+        p[4] = -0.0;
+        let head = Head::new(0, 8, 9, 6, (0..6).collect(), 1, 8, p.clone());
+        b.valid(
+            "v-sparse-dense-pos-zero",
+            "as v-sparse-dense-smaller with only +0.0 in the table and the dropped value -0.0: dense needs one more entry, still smaller (validator info)",
+            &["R-SEG-3", "R-SEG-11", "R-DEC-1"],
+            &Clip { head, skel: None, segs: vec![sparse_seg(vec![0.0, 0.5, 0.25], 3)] },
+        );
+        let head = Head::new(0, 1, 9, 6, (0..6).collect(), 1, 8, p);
+        b.valid(
+            "v-sparse-dense-table-full",
+            "as v-sparse-dense-smaller with b = 1 and a full two-entry table without zero: dense would need a third entry, so no advice",
+            &["R-SEG-3", "R-SEG-5", "R-SEG-11"],
+            &Clip { head, skel: None, segs: vec![sparse_seg(vec![0.5, 0.25], 2)] },
+        );
+    }
 }
