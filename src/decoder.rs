@@ -197,7 +197,10 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
     if major != VERSION_MAJOR {
         return err(ErrorCode::UnsupportedVersion, base, format!("version {major}.{minor} is not supported (this decoder reads 1.x)"));
     }
-    let profile = Profile::from_code(profile).ok_or_else(|| SibError::new(ErrorCode::BadField, base + 2, format!("profile {profile} is not 0 or 1")))?;
+    // Bit 7 is POSE_MASKED (SIB 1.2, R-HEAD-15); bits 0-6 are the profile (R-HEAD-2).
+    let pose_masked = profile & POSE_MASKED != 0;
+    let profile = Profile::from_code(profile & PROFILE_BITS)
+        .ok_or_else(|| SibError::new(ErrorCode::BadField, base + 2, format!("profile {} is not 0 or 1", profile & PROFILE_BITS)))?;
     if !(1..=MAX_INDEX_BITS).contains(&bits) {
         return err(ErrorCode::BadField, base + 3, format!("index_bits {bits} is not in 1..=16"));
     }
@@ -232,11 +235,25 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
         return err(ErrorCode::BadField, base + 22, "segment_frames must be at least 1");
     }
     let (src_u, coded_u) = (src as usize, coded as usize);
-    let expected = head_payload_len(src_u, coded_u);
+    let mask_len = src_u.div_ceil(8);
+    // Where the pose_mask starts when POSE_MASKED is set (after column_order).
+    let pose_mask_at = HEAD_FIXED + mask_len + 2 * coded_u;
+    let expected = if pose_masked {
+        // 4.1 step 12a: the pose mask must be present before its bits can say how
+        // many values follow; 12b then checks the exact length.
+        let least = pose_mask_at + mask_len;
+        if p.len() < least {
+            return err(ErrorCode::BadLength, base, format!("HEAD payload is {} bytes, its fields and pose_mask need at least {least}", p.len()));
+        }
+        let pose_mask = &p[pose_mask_at..least];
+        let stored = (0..src_u).filter(|&k| bit(pose_mask, k)).count();
+        masked_head_payload_len(src_u, coded_u, stored)
+    } else {
+        head_payload_len(src_u, coded_u)
+    };
     if p.len() != expected {
         return err(ErrorCode::BadLength, base, format!("HEAD payload is {} bytes, its fields say {expected}", p.len()));
     }
-    let mask_len = src_u.div_ceil(8);
     let mask = &p[HEAD_FIXED..HEAD_FIXED + mask_len];
     let mask_at = base + HEAD_FIXED as u64;
     let set: u32 = mask.iter().map(|b| b.count_ones()).sum();
@@ -260,14 +277,35 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
         column_order.push(k);
     }
     let pose_at = order_at + 2 * coded_u;
-    let pose_bytes = &p[pose_at..pose_at + 4 * src_u];
-    let initial_pose: Vec<f32> = pose_bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect();
-    if let Some(k) = initial_pose.iter().position(|v| !v.is_finite()) {
-        return err(ErrorCode::NonFinite, base + (pose_at + 4 * k) as u64, format!("initial_pose[{k}] is not finite"));
-    }
+    let initial_pose: Vec<f32> = if pose_masked {
+        let pose_mask = &p[pose_at..pose_at + mask_len];
+        if !padding_is_zero(pose_mask, src_u) {
+            return err(ErrorCode::BadDofMask, base + pose_at as u64, "pose_mask padding bits are not zero");
+        }
+        // The stored values, in increasing k; a clear bit is +0.0 (R-HEAD-15).
+        let mut values = pose_at + mask_len;
+        let mut pose = vec![0.0f32; src_u];
+        for (k, slot) in pose.iter_mut().enumerate().filter(|(k, _)| bit(pose_mask, *k)) {
+            let v = f32::from_le_bytes(p[values..values + 4].try_into().expect("4 bytes"));
+            if !v.is_finite() {
+                return err(ErrorCode::NonFinite, base + values as u64, format!("initial value of source DOF {k} is not finite"));
+            }
+            *slot = v;
+            values += 4;
+        }
+        pose
+    } else {
+        let pose_bytes = &p[pose_at..pose_at + 4 * src_u];
+        let pose: Vec<f32> = pose_bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect();
+        if let Some(k) = pose.iter().position(|v| !v.is_finite()) {
+            return err(ErrorCode::NonFinite, base + (pose_at + 4 * k) as u64, format!("initial_pose[{k}] is not finite"));
+        }
+        pose
+    };
     Ok(FileHeader {
         version_minor: minor,
         profile,
+        pose_masked,
         index_bits: bits,
         frame_rate: FrameRate::new(num, den),
         frame_count: n,
@@ -733,7 +771,7 @@ impl Body {
             return err(ErrorCode::BadRowCount, base + 4, format!("row_count is {rows}, expected {want_rows}"));
         }
         let mode = CodingMode::from_code(mode).ok_or_else(|| {
-            SibError::new(ErrorCode::UnknownCodingMode, base + 6, format!("coding mode {mode} is not defined in SIB 1.1 (0 dense, 1 sparse, 2 predictive)"))
+            SibError::new(ErrorCode::UnknownCodingMode, base + 6, format!("coding mode {mode} is not defined in SIB 1.2 (0 dense, 1 sparse, 2 predictive)"))
         })?;
         if flags & !1 != 0 {
             return err(ErrorCode::BadField, base + 7, format!("segment flags {flags:#04x} set reserved bits"));

@@ -64,6 +64,13 @@ pub const VERSION_MAJOR: u8 = 1;
 pub const VERSION_MINOR: u8 = 0;
 /// The minor version a file with predictive (mode 2) segments declares: 1.1.
 pub const VERSION_MINOR_PREDICTIVE: u8 = 1;
+/// The minor version a file with a masked initial pose (`POSE_MASKED`) declares: 1.2.
+pub const VERSION_MINOR_MASKED_POSE: u8 = 2;
+/// Bit 7 of the `HEAD` `profile` byte (SIB 1.2, R-HEAD-15): `initial_pose` is stored as
+/// a `pose_mask` and the values of its set bits only. Bits 0-6 are the profile.
+pub const POSE_MASKED: u8 = 0x80;
+/// The bits of the `profile` byte that hold the profile itself (R-HEAD-2).
+pub const PROFILE_BITS: u8 = 0x7F;
 /// Largest index width in bits.
 pub const MAX_INDEX_BITS: u8 = 16;
 /// Source DOF limit of the MPEG-4 BAP profile.
@@ -125,10 +132,15 @@ impl CodingMode {
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct FileHeader {
-    /// `version_minor`: 0 for SIB 1.0, 1 for a file with predictive segments (any value is read, R-VER-1).
+    /// `version_minor`: 0 for SIB 1.0, 1 for a file with predictive segments, 2 for a
+    /// masked initial pose (any value is read, R-VER-1).
     pub version_minor: u8,
-    /// `profile` (R-HEAD-2).
+    /// `profile` (R-HEAD-2): bits 0-6 of the `profile` byte.
     pub profile: Profile,
+    /// Bit 7 of the `profile` byte (SIB 1.2, R-HEAD-15): `HEAD` stores the initial pose
+    /// as `pose_mask` + the values of its set bits (a clear bit is `+0.0`). Only the
+    /// layout changes: [`FileHeader::initial_pose`] always holds all `M` values.
+    pub pose_masked: bool,
     /// `index_bits` `b`, 1..=16 (R-HEAD-3).
     pub index_bits: u8,
     /// `rate_num / rate_den` (R-HEAD-4).
@@ -175,9 +187,63 @@ impl FileHeader {
         }
         mask
     }
-    /// Payload length of `HEAD`: `24 + ceil(M/8) + 2m + 4M`.
+    /// The `profile` byte as stored: the profile code, plus [`POSE_MASKED`] when set.
+    pub fn profile_byte(&self) -> u8 {
+        self.profile as u8 | if self.pose_masked { POSE_MASKED } else { 0 }
+    }
+    /// The `pose_mask` bytes (`ceil(M/8)`) of a masked header: bit `k` set iff
+    /// `initial_pose[k]` is not `+0.0` (bit for bit; `-0.0` is stored). Values past
+    /// `M`, which no valid header holds, set no bit.
+    pub fn pose_mask(&self) -> Vec<u8> {
+        let src = self.source_dofs as usize;
+        let mut mask = vec![0u8; src.div_ceil(8)];
+        for (k, v) in self.initial_pose.iter().enumerate().take(src) {
+            if v.to_bits() != 0 {
+                mask[k >> 3] |= 1 << (k & 7);
+            }
+        }
+        mask
+    }
+    /// `p`: how many initial values a masked header stores (those that are not `+0.0`).
+    pub fn stored_pose_values(&self) -> usize {
+        self.initial_pose.iter().take(self.source_dofs as usize).filter(|v| v.to_bits() != 0).count()
+    }
+    /// Payload length of `HEAD`: `24 + ceil(M/8) + 2m + 4M`, or with `POSE_MASKED`
+    /// `24 + 2·ceil(M/8) + 2m + 4p`.
     pub fn head_payload_len(&self) -> usize {
-        head_payload_len(self.source_dofs as usize, self.coded_dofs())
+        if self.pose_masked {
+            masked_head_payload_len(self.source_dofs as usize, self.coded_dofs(), self.stored_pose_values())
+        } else {
+            head_payload_len(self.source_dofs as usize, self.coded_dofs())
+        }
+    }
+    /// Whether the masked layout makes `HEAD` smaller for this initial pose:
+    /// `ceil(M/8) < 4 × (number of +0.0 values)` (what an encoder SHOULD check before it
+    /// sets [`FileHeader::pose_masked`]).
+    pub fn masking_saves(&self) -> bool {
+        let src = (self.source_dofs as usize).min(self.initial_pose.len());
+        let zeros = src - self.initial_pose.iter().take(src).filter(|v| v.to_bits() != 0).count();
+        (self.source_dofs as usize).div_ceil(8) < zeros.saturating_mul(4)
+    }
+    /// Payload offset of the stored `f32` of initial value `k` (the value itself, or
+    /// in a masked header its place among the stored ones); `None` for a masked value
+    /// that is not stored (`+0.0`) or a `k >= M`.
+    pub fn pose_value_offset(&self, k: usize) -> Option<usize> {
+        let src = self.source_dofs as usize;
+        if k >= src {
+            return None;
+        }
+        let mask_len = src.div_ceil(8);
+        let at = HEAD_FIXED + mask_len + 2 * self.coded_dofs();
+        if !self.pose_masked {
+            return Some(at + 4 * k);
+        }
+        let mask = self.pose_mask();
+        if !bit(&mask, k) {
+            return None;
+        }
+        let before = (0..k).filter(|&i| bit(&mask, i)).count();
+        Some(at + mask_len + 4 * before)
     }
     /// Display name of source DOF k when there is no skeleton.
     pub fn default_dof_name(&self, k: usize) -> String {
@@ -206,6 +272,13 @@ pub fn segment_count(frame_count: u32, segment_frames: u16) -> usize {
 /// Payload length of `HEAD` (R-HEAD-13): `24 + ceil(M/8) + 2m + 4M`.
 pub fn head_payload_len(source_dofs: usize, coded_dofs: usize) -> usize {
     sum(&[HEAD_FIXED, source_dofs.div_ceil(8), coded_dofs.saturating_mul(2), source_dofs.saturating_mul(4)])
+}
+
+/// Payload length of a masked `HEAD` (R-HEAD-13, `POSE_MASKED` set):
+/// `24 + ceil(M/8) + 2m + ceil(M/8) + 4p`, `p` the number of stored initial values.
+pub fn masked_head_payload_len(source_dofs: usize, coded_dofs: usize, stored: usize) -> usize {
+    let mask = source_dofs.div_ceil(8);
+    sum(&[HEAD_FIXED, mask, coded_dofs.saturating_mul(2), mask, stored.saturating_mul(4)])
 }
 
 /// Saturating sum.

@@ -59,6 +59,12 @@ pub struct HeaderSummary {
     pub column_order: Vec<u16>,
     /// Source DOFs not coded (constant at their initial value).
     pub uncoded_dofs: Vec<u16>,
+    /// SIB 1.2 `POSE_MASKED` (R-HEAD-15): with the flag, how many initial values are
+    /// not `+0.0` (those the canonical writer stores; a file may store a `+0.0` too).
+    /// `None`, and left out of the JSON, without the flag, so reports of such files read
+    /// as before.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub initial_values_stored: Option<usize>,
 }
 
 #[derive(Debug)]
@@ -120,6 +126,7 @@ fn header_summary(h: &FileHeader) -> HeaderSummary {
         segment_count: h.segment_count(),
         column_order: h.column_order.clone(),
         uncoded_dofs: (0..h.source_dofs).filter(|k| !coded.contains(k)).collect(),
+        initial_values_stored: h.pose_masked.then(|| h.stored_pose_values()),
     }
 }
 

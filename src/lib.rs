@@ -122,7 +122,7 @@
 //! ```
 //! use sibap::{decode, DecoderOptions, FileHeader, FrameRate, Profile, Segment, SegmentBody, SibFile};
 //! let header = FileHeader {
-//!     version_minor: 0, profile: Profile::Generic, index_bits: 8,
+//!     version_minor: 0, profile: Profile::Generic, pose_masked: false, index_bits: 8,
 //!     frame_rate: FrameRate::new(30, 1), frame_count: 3, source_dofs: 2,
 //!     fdf: 1, segment_frames: 2, column_order: vec![0, 1], initial_pose: vec![0.0, 10.0],
 //! };

@@ -326,6 +326,13 @@ impl SibFile {
     /// [`Limits::default`], e.g. [`Limits::unlimited`], can produce a non-portable file
     /// that default decoders reject; only callers that ask for one should pass them.
     pub fn write_with(&self, limits: &Limits) -> Result<Vec<u8>, SibError> {
+        // A masked pose writes a mask of the values present, so a pose of the wrong
+        // length would still give a consistent HEAD (missing values read as +0.0):
+        // refuse it here, as the unmasked layout's length check does on reading.
+        let h = &self.header;
+        if h.pose_masked && h.initial_pose.len() != h.source_dofs as usize {
+            return err(ErrorCode::BadLength, 0, format!("initial_pose has {} values for {} source DOFs", h.initial_pose.len(), h.source_dofs));
+        }
         for (s, seg) in self.segments.iter().enumerate() {
             if let SegmentBody::Predictive { columns, residuals, .. } = &seg.body {
                 let expect = seg.rows as usize * columns.len();
@@ -488,7 +495,7 @@ fn head_payload(h: &FileHeader) -> Vec<u8> {
     let fixed = HeadFixed {
         version_major: VERSION_MAJOR,
         version_minor: h.version_minor,
-        profile: h.profile as u8,
+        profile: h.profile_byte(),
         index_bits: h.index_bits,
         rate_num: h.frame_rate.num,
         rate_den: h.frame_rate.den,
@@ -501,7 +508,15 @@ fn head_payload(h: &FileHeader) -> Vec<u8> {
     binrw_never_fails(fixed.write(&mut out));
     binrw_never_fails(h.dof_mask().write(&mut out));
     binrw_never_fails(h.column_order.write_le(&mut out));
-    binrw_never_fails(h.initial_pose.write_le(&mut out));
+    if h.pose_masked {
+        // SIB 1.2 (R-HEAD-15): the mask of the values that are not +0.0 (bit for bit,
+        // so a -0.0 is stored), then those values in increasing k.
+        binrw_never_fails(h.pose_mask().write(&mut out));
+        let stored: Vec<f32> = h.initial_pose.iter().copied().filter(|v| v.to_bits() != 0).collect();
+        binrw_never_fails(stored.write_le(&mut out));
+    } else {
+        binrw_never_fails(h.initial_pose.write_le(&mut out));
+    }
     out.into_inner()
 }
 
@@ -590,7 +605,9 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
     if hf.version_major != VERSION_MAJOR {
         return err(ErrorCode::UnsupportedVersion, base, "unsupported major version");
     }
-    let Some(profile) = Profile::from_code(hf.profile) else { return err(ErrorCode::BadField, base + 2, "bad profile") };
+    // The profile byte: bit 7 POSE_MASKED (R-HEAD-15), bits 0-6 the profile (R-HEAD-2).
+    let pose_masked = hf.profile >= 0x80;
+    let Some(profile) = Profile::from_code(hf.profile % 0x80) else { return err(ErrorCode::BadField, base + 2, "bad profile") };
     if hf.index_bits == 0 || hf.index_bits > MAX_INDEX_BITS {
         return err(ErrorCode::BadField, base + 3, "bad index_bits");
     }
@@ -626,10 +643,28 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
         return err(ErrorCode::BadField, base + 22, "segment_frames is 0");
     }
     let m = hf.coded_dofs as usize;
-    if p.len() != head_payload_len(src, m) {
+    let mask_len = src.div_ceil(8);
+    let values_from = HEAD_FIXED + 2 * mask_len + 2 * m;
+    // Masked (4.1 steps 12a, 12b): the pose mask must be there, then its first M bits
+    // say how many values follow.
+    let stored = if pose_masked {
+        if p.len() < values_from {
+            return err(ErrorCode::BadLength, base, "HEAD payload ends before the end of pose_mask");
+        }
+        let pm = &p[values_from - mask_len..values_from];
+        let full: usize = pm[..src / 8].iter().map(|b| b.count_ones() as usize).sum();
+        let tail = if src % 8 == 0 { 0 } else { (pm[src / 8] & ((1u8 << (src % 8)) - 1)).count_ones() as usize };
+        Some(full + tail)
+    } else {
+        None
+    };
+    let want = match stored {
+        Some(count) => values_from + 4 * count,
+        None => head_payload_len(src, m),
+    };
+    if p.len() != want {
         return err(ErrorCode::BadLength, base, "HEAD payload length does not match its fields");
     }
-    let mask_len = src.div_ceil(8);
     let mask = &p[HEAD_FIXED..HEAD_FIXED + mask_len];
     if !padding_is_zero(mask, src) {
         return err(ErrorCode::BadDofMask, base + HEAD_FIXED as u64, "dof_mask padding bits set");
@@ -647,10 +682,23 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
         }
         used[k] = true;
     }
-    let initial_pose = finite_run(p, HEAD_FIXED + mask_len + 2 * m, src, base, "initial_pose value")?;
+    let initial_pose = match stored {
+        None => finite_run(p, HEAD_FIXED + mask_len + 2 * m, src, base, "initial_pose value")?,
+        Some(count) => {
+            let pm = &p[values_from - mask_len..values_from];
+            if !padding_is_zero(pm, src) {
+                return err(ErrorCode::BadDofMask, base + (values_from - mask_len) as u64, "pose_mask padding bits set");
+            }
+            let values = finite_run(p, values_from, count, base, "stored initial value")?;
+            // Scatter: the i-th stored value belongs to the i-th set bit; clear bits are +0.0.
+            let mut next = values.into_iter();
+            (0..src).map(|k| if bit(pm, k) { next.next().unwrap_or(0.0) } else { 0.0 }).collect()
+        }
+    };
     Ok(FileHeader {
         version_minor: hf.version_minor,
         profile,
+        pose_masked,
         index_bits: hf.index_bits,
         frame_rate: FrameRate::new(hf.rate_num, hf.rate_den),
         frame_count: hf.frame_count,

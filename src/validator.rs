@@ -19,7 +19,7 @@ use crate::prelude::*;
 
 use crate::decoder::{list_chunks, ChunkInfo};
 use crate::error::SibError;
-use crate::format::{dense_payload_len, sparse_payload_len, FileHeader, MAX_INDEX_BITS};
+use crate::format::{dense_payload_len, sparse_payload_len, FileHeader, MAX_INDEX_BITS, VERSION_MINOR_MASKED_POSE};
 use crate::model::{read_each, ModelVisit};
 use crate::{read_header, DecoderOptions, Event, Limits, Segment, SegmentBody, SibFile, StreamDecoder};
 
@@ -133,11 +133,16 @@ pub const ISSUE_CODES: &[(&str, Severity, &str)] = &[
     ("I_DUPLICATE_TABLE_ENTRIES", Severity::Info, "a segment table holds the same value (bit pattern) more than once"),
     ("I_NO_SKELETON", Severity::Info, "no skel chunk: players and tools cannot pose the skeleton (spec 12: SHOULD write skel when known)"),
     ("I_UNKNOWN_ANCILLARY_CHUNK", Severity::Info, "an ancillary chunk this validator does not know was skipped"),
-    ("I_MINOR_VERSION", Severity::Info, "version_minor is newer than 1.1; the file is read as 1.1"),
+    ("I_MINOR_VERSION", Severity::Info, "version_minor is newer than 1.2; the file is read as 1.2"),
     (
         "W_PREDICTIVE_IN_1_0",
         Severity::Warning,
         "predictive (mode 2) segments in a file that says version 1.0: a 1.0 decoder rejects them (spec 11: SHOULD set version_minor >= 1)",
+    ),
+    (
+        "W_MASKED_POSE_BEFORE_1_2",
+        Severity::Warning,
+        "a masked initial pose (POSE_MASKED, SIB 1.2) in a file that says version 1.0 or 1.1: a 1.1 decoder rejects it (spec 11: SHOULD set version_minor to 2)",
     ),
     ("I_SUBNORMAL_VALUES", Severity::Info, "the file stores subnormal values: a decoder that flushes subnormals to zero is not bit-exact"),
     ("I_DOFS_WITHOUT_CHANNEL", Severity::Info, "the skeleton names no channel for some source DOFs"),
@@ -335,6 +340,7 @@ fn placeholder_header() -> FileHeader {
     FileHeader {
         version_minor: 0,
         profile: crate::format::Profile::Generic,
+        pose_masked: false,
         index_bits: 8,
         frame_rate: crate::format::FrameRate::new(1, 1),
         frame_count: 1,
@@ -456,8 +462,19 @@ fn advise(bytes: &[u8], pass: &ModelPass, chunks: &[ChunkInfo], issues: &mut Vec
     let src = h.source_dofs as usize;
     let mask_len = src.div_ceil(8);
 
-    if h.version_minor > 1 {
-        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.1; it is read as 1.1", h.version_minor)));
+    if h.version_minor > VERSION_MINOR_MASKED_POSE {
+        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.2; it is read as 1.2", h.version_minor)));
+    }
+    if h.pose_masked && h.version_minor < VERSION_MINOR_MASKED_POSE {
+        issues.push(issue(
+            "W_MASKED_POSE_BEFORE_1_2",
+            Severity::Warning,
+            head_at + 1,
+            format!(
+                "the initial pose is masked (profile bit 7, SIB 1.2) but the file says version 1.{}; a 1.0 or 1.1 decoder rejects it (set version_minor to 2)",
+                h.version_minor
+            ),
+        ));
     }
     if h.version_minor == 0 {
         if let Some(s) = pass.first_predictive {
@@ -477,7 +494,7 @@ fn advise(bytes: &[u8], pass: &ModelPass, chunks: &[ChunkInfo], issues: &mut Vec
                 "I_UNKNOWN_ANCILLARY_CHUNK",
                 Severity::Info,
                 c.offset,
-                format!("ancillary chunk `{}` ({} bytes) is not defined by SIB 1.1 and was skipped", c.chunk_type, c.length),
+                format!("ancillary chunk `{}` ({} bytes) is not defined by SIB 1.2 and was skipped", c.chunk_type, c.length),
             ));
         }
     }
@@ -505,10 +522,21 @@ fn advise(bytes: &[u8], pass: &ModelPass, chunks: &[ChunkInfo], issues: &mut Vec
         }
     }
 
-    // Subnormal values stored anywhere.
+    // Subnormal values stored anywhere. (A subnormal is never +0.0, so in a masked
+    // pose it is stored, after the values of the set bits before it: the offset is
+    // counted from the file's own pose_mask, which may also mark +0.0 values.)
     let pose_at = head_at + 24 + mask_len as u64 + 2 * m as u64;
     let is_sub = |v: &f32| v.is_subnormal();
-    let mut subnormal = h.initial_pose.iter().position(is_sub).map(|k| (pose_at + 4 * k as u64, h.initial_pose.iter().filter(|v| is_sub(v)).count()));
+    let value_at = |k: usize| -> u64 {
+        if !h.pose_masked {
+            return pose_at + 4 * k as u64;
+        }
+        let from = pose_at as usize;
+        let pose_mask = bytes.get(from..from + mask_len).unwrap_or(&[]);
+        let before = (0..k).filter(|&i| crate::format::bit(pose_mask, i)).count();
+        pose_at + mask_len as u64 + 4 * before as u64
+    };
+    let mut subnormal = h.initial_pose.iter().position(is_sub).map(|k| (value_at(k), h.initial_pose.iter().filter(|v| is_sub(v)).count()));
     if let Some((at, n)) = pass.subnormal {
         subnormal.get_or_insert((at, 0)).1 += n;
     }

@@ -15,6 +15,7 @@ fn header(source_dofs: u16, column_order: Vec<u16>, fdf: u16) -> FileHeader {
     FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),
         frame_count: 3,
@@ -208,6 +209,7 @@ fn model() -> impl Strategy<Value = SibFile> {
             let header = FileHeader {
                 version_minor: 1,
                 profile: Profile::from_code(profile).unwrap_or(Profile::Generic),
+                pose_masked: false,
                 index_bits,
                 frame_rate: FrameRate::new(30, 1),
                 frame_count,

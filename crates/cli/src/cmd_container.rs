@@ -302,6 +302,9 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
             if !h.uncoded_dofs.is_empty() {
                 println!("uncoded DOFs (constant): {:?}", h.uncoded_dofs);
             }
+            if let Some(p) = h.initial_values_stored {
+                println!("masked initial pose (SIB 1.2): {p} of {} initial values stored, the others +0.0", h.source_dofs);
+            }
         }
         if let Some(s) = &r.skeleton {
             println!("skeleton: {:?}, {} joints, cm per unit {:?}, {}", s.convention, s.joints, s.cm_per_unit, if s.degrees { "degrees" } else { "radians" });

@@ -42,7 +42,7 @@ pub mod prep;
 pub mod search;
 pub mod sparsing;
 
-use sibap::format::{index_width, MAX_INDEX_BITS, VERSION_MINOR};
+use sibap::format::{index_width, MAX_INDEX_BITS, VERSION_MINOR, VERSION_MINOR_MASKED_POSE};
 use sibap::{FileHeader, SibError, SibFile};
 use sibap_motion::kinematics;
 use sibap_motion::metrics::ErrorReport;
@@ -353,9 +353,10 @@ fn unique_joint_names(joints: &mut [sibap::skel::Joint]) -> Vec<(usize, String, 
 }
 
 fn header(motion: &Motion, prep: &prep::Prepared, bits: u8, fdf: u16, nd: u16) -> FileHeader {
-    FileHeader {
+    mask_pose_when_smaller(FileHeader {
         version_minor: VERSION_MINOR,
         profile: prep.profile,
+        pose_masked: false,
         index_bits: bits,
         frame_rate: bridge::frame_rate_to_file(motion.frame_rate),
         frame_count: prep.n as u32,
@@ -364,18 +365,33 @@ fn header(motion: &Motion, prep: &prep::Prepared, bits: u8, fdf: u16, nd: u16) -
         segment_frames: nd,
         column_order: prep.column_order.clone(),
         initial_pose: prep.initial_pose.clone(),
+    })
+}
+
+/// `h` with the SIB 1.2 masked initial pose (spec 4, R-HEAD-15) when it makes `HEAD`
+/// smaller: the mask costs `ceil(M/8)` bytes and saves 4 per `+0.0` value (a `-0.0`
+/// is stored, since a clear bit means `+0.0`). Then `version_minor` is 2 ([ENC-3]), so
+/// a 1.1 reader's `BAD_FIELD` at `profile` comes with a version that explains it;
+/// otherwise the header is left as it is (1.0 / 1.1 files stay byte for byte).
+pub(crate) fn mask_pose_when_smaller(mut h: FileHeader) -> FileHeader {
+    h.pose_masked = false;
+    if h.masking_saves() {
+        h.pose_masked = true;
+        h.version_minor = VERSION_MINOR_MASKED_POSE;
     }
+    h
 }
 
 /// The exact size of a file from its parts (spec section 10, plus the `skel` chunk):
-/// `56 + ceil(M/8) + 2m + 4M + skel + Σ (12 + payload_s)`.
+/// `56 + ceil(M/8) + 2m + 4M + skel + Σ (12 + payload_s)`, with a masked initial pose
+/// `56 + 2·ceil(M/8) + 2m + 4p + skel + Σ (12 + payload_s)`.
 pub fn predicted_size(file: &SibFile) -> u64 {
-    use sibap::format::{CHUNK_OVERHEAD, FILE_CONSTANT};
+    use sibap::format::{CHUNK_OVERHEAD, FILE_CONSTANT, HEAD_FIXED};
     let h = &file.header;
-    let m_src = h.source_dofs as usize;
     let skel = file.skeleton.as_ref().map_or(0, |(s, l)| CHUNK_OVERHEAD + sibap::skel::write_skel(s, l).map_or(0, |p| p.len()));
     let segs: usize = file.segments.iter().map(|s| CHUNK_OVERHEAD + s.payload_len(h)).sum();
-    (FILE_CONSTANT + m_src.div_ceil(8) + 2 * h.coded_dofs() + 4 * m_src + skel + segs) as u64
+    // FILE_CONSTANT counts HEAD's fixed fields; head_payload_len counts them too.
+    (FILE_CONSTANT - HEAD_FIXED + h.head_payload_len() + skel + segs) as u64
 }
 
 /// Decoded frames (`n * M`, source DOF order) in the motion's column layout.

@@ -282,9 +282,11 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     // Memory: the reference (up to 16 bytes per value) is done with.
     drop(reference);
 
-    let header = FileHeader {
+    // Masked initial pose (SIB 1.2) when it is smaller; version 1.2 then covers mode 2.
+    let header = super::mask_pose_when_smaller(FileHeader {
         version_minor: VERSION_MINOR_PREDICTIVE,
         profile: prep.profile,
+        pose_masked: false,
         index_bits: 8,
         frame_rate: super::bridge::frame_rate_to_file(motion.frame_rate),
         frame_count: prep.n as u32,
@@ -293,7 +295,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         segment_frames: nd as u16,
         column_order: prep.column_order.clone(),
         initial_pose: prep.initial_pose.clone(),
-    };
+    });
     // Memory: each segment's columns are consumed as its file segment is built, so
     // the residuals exist once (file layout) and the reconstructions not at all.
     let Coding { segments: coded_segments, decoded_motion } = coding;

@@ -113,7 +113,11 @@ fn size_from_layout(file: &SibFile) -> usize {
     let h = &file.header;
     let (m, f) = (h.coded_dofs(), h.fdf as usize);
     let skel = file.skeleton.as_ref().map_or(0, |(s, l)| 12 + sibap::skel::write_skel(s, l).unwrap().len());
-    let mut size = format::FILE_CONSTANT + (h.source_dofs as usize).div_ceil(8) + 2 * m + 4 * h.source_dofs as usize + skel;
+    let src = h.source_dofs as usize;
+    // Spec 4: 4M bytes of initial pose, or with POSE_MASKED (R-HEAD-15) a pose mask
+    // and the values that are not +0.0.
+    let pose = if h.pose_masked { src.div_ceil(8) + 4 * h.initial_pose.iter().filter(|v| v.to_bits() != 0).count() } else { 4 * src };
+    let mut size = format::FILE_CONSTANT + src.div_ceil(8) + 2 * m + pose + skel;
     for s in &file.segments {
         let SegmentBody::Predictive { columns, residuals, .. } = &s.body else { panic!("predictive only") };
         let stream = encode_residuals(columns, s.rows as usize, residuals).unwrap().len();
@@ -213,6 +217,7 @@ fn small_file(columns: Vec<ColumnCoding>, floats: Vec<f32>, residuals: Vec<i32>,
     let header = FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),
         frame_count: 1 + rows as u32,

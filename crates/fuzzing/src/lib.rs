@@ -1297,6 +1297,7 @@ pub fn mode2_model(dofs: u16, fdf: u16, nd: u16, segments: u32, model: u8, ancho
     let header = FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        pose_masked: false,
         index_bits: 8,
         frame_rate: sibap::FrameRate::new(30, 1),
         frame_count: 1 + segments * nd as u32,

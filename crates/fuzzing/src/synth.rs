@@ -47,6 +47,7 @@ pub fn arbitrary_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
     let header = FileHeader {
         version_minor: if u.ratio(1, 8)? { u.arbitrary()? } else { 0 },
         profile,
+        pose_masked: false,
         index_bits,
         frame_rate: FrameRate::new(u.int_in_range(1..=240)?, u.int_in_range(1..=1001)?),
         frame_count,
@@ -235,6 +236,7 @@ pub fn arbitrary_hostile_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
     let header = FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(u.int_in_range(1..=240)?, 1),
         frame_count,
