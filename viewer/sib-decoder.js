@@ -1,4 +1,4 @@
-// SIB 1.1 decoder in plain JavaScript, written from spec/SIB.md (with the Rust
+// SIB 1.2 decoder in plain JavaScript, written from spec/SIB.md (with the Rust
 // reference, src/container/*.rs, as the tie-breaker). One file, no dependencies, so
 // that `sibap view` can inline it into a self-contained page and Node can run it
 // over the conformance suite (viewer/sib-decode-cli.js).
@@ -187,7 +187,9 @@
   // ---------------------------------------------------------------- HEAD (section 4)
   function parseHead(b, dv, base, len, limits) {
     if (len < HEAD_FIXED) fail('BAD_LENGTH', base, 'HEAD payload is ' + len + ' bytes, at least 24 needed');
-    const major = b[base], minor = b[base + 1], profile = b[base + 2], bits = b[base + 3];
+    const major = b[base], minor = b[base + 1], profileByte = b[base + 2], bits = b[base + 3];
+    // Bit 7 of the profile byte is POSE_MASKED (SIB 1.2, R-HEAD-15); bits 0-6 the profile.
+    const poseMasked = (profileByte & 0x80) !== 0, profile = profileByte & 0x7f;
     const num = u32(b, base + 4), den = u32(b, base + 8), n = u32(b, base + 12);
     const M = u16(b, base + 16), m = u16(b, base + 18), F = u16(b, base + 20), nd = u16(b, base + 22);
     if (major !== 1) fail('UNSUPPORTED_VERSION', base, 'version ' + major + '.' + minor + ' is not supported (this decoder reads 1.x)');
@@ -204,7 +206,17 @@
     if (F > m) fail('BAD_FIELD', base + 20, 'fdf ' + F + ' exceeds coded_dofs ' + m);
     if (nd === 0) fail('BAD_FIELD', base + 22, 'segment_frames must be at least 1');
     const maskLen = (M + 7) >> 3;
-    const want = HEAD_FIXED + maskLen + 2 * m + 4 * M;
+    // Masked: the pose mask must be present (step 12a) before its first M bits give
+    // p, the number of stored values (12b).
+    const poseMaskAt = base + HEAD_FIXED + maskLen + 2 * m;
+    let want = HEAD_FIXED + maskLen + 2 * m + 4 * M;
+    if (poseMasked) {
+      const least = HEAD_FIXED + 2 * maskLen + 2 * m;
+      if (len < least) fail('BAD_LENGTH', base, 'HEAD payload is ' + len + ' bytes, its fields and pose_mask need at least ' + least);
+      let p = 0;
+      for (let k = 0; k < M; k++) p += (b[poseMaskAt + (k >> 3)] >> (k & 7)) & 1;
+      want = least + 4 * p;
+    }
     if (len !== want) fail('BAD_LENGTH', base, 'HEAD payload is ' + len + ' bytes, its fields say ' + want);
     const maskAt = base + HEAD_FIXED;
     // Padding before popcount, although coded_dofs comes first in the payload (spec 4).
@@ -225,16 +237,29 @@
       columnOrder[j] = k;
     }
     const poseAt = orderAt + 2 * m;
-    const initialPose = new Float32Array(M);
-    for (let k = 0; k < M; k++) {
-      const v = dv.getFloat32(poseAt + 4 * k, true);
-      if (!Number.isFinite(v)) fail('NON_FINITE', poseAt + 4 * k, 'initial_pose[' + k + '] is not finite');
-      initialPose[k] = v;
+    const initialPose = new Float32Array(M); // +0.0 where a masked pose stores nothing
+    if (poseMasked) {
+      if (M % 8 !== 0 && b[poseMaskAt + maskLen - 1] >> (M % 8) !== 0) fail('BAD_DOF_MASK', poseMaskAt, 'pose_mask padding bits are not zero');
+      let at = poseMaskAt + maskLen;
+      for (let k = 0; k < M; k++) {
+        if (((b[poseMaskAt + (k >> 3)] >> (k & 7)) & 1) === 0) continue;
+        const v = dv.getFloat32(at, true);
+        if (!Number.isFinite(v)) fail('NON_FINITE', at, 'initial value of source DOF ' + k + ' is not finite');
+        initialPose[k] = v;
+        at += 4;
+      }
+    } else {
+      for (let k = 0; k < M; k++) {
+        const v = dv.getFloat32(poseAt + 4 * k, true);
+        if (!Number.isFinite(v)) fail('NON_FINITE', poseAt + 4 * k, 'initial_pose[' + k + '] is not finite');
+        initialPose[k] = v;
+      }
     }
     return {
       version_major: major,
       version_minor: minor,
       profile,
+      pose_masked: poseMasked,
       index_bits: bits,
       rate_num: num,
       rate_den: den,
@@ -484,7 +509,7 @@
     }
     const wantRows = Math.min(nd, n - firstFrame);
     if (rows !== wantRows) fail('BAD_ROW_COUNT', base + 4, 'row_count is ' + rows + ', expected ' + wantRows);
-    if (mode > 2) fail('UNKNOWN_CODING_MODE', base + 6, 'coding mode ' + mode + ' is not defined in SIB 1.1 (0 dense, 1 sparse, 2 predictive)');
+    if (mode > 2) fail('UNKNOWN_CODING_MODE', base + 6, 'coding mode ' + mode + ' is not defined in SIB 1.2 (0 dense, 1 sparse, 2 predictive)');
     if ((flags & ~1) !== 0) fail('BAD_FIELD', base + 7, 'segment flags set reserved bits');
     if (L > 2 ** h.index_bits) fail('BAD_TABLE_LEN', base + 8, 'table_len ' + L + ' exceeds 2^' + h.index_bits);
     if (mode === 2 && L !== 0) fail('BAD_TABLE_LEN', base + 8, 'a predictive segment has no table; table_len is ' + L + ', must be 0');

@@ -45,6 +45,26 @@ pub(crate) const CORPUS: &[CorpusSpec] = &[
     ),
 ];
 
+/// Corpus vectors also written as the reference encoder writes them since SIB 1.2,
+/// with a masked initial pose (`NAME-masked`); the vector `NAME` itself keeps the 1.1
+/// layout it had in suite 3 (see [`unmasked`]).
+pub(crate) const CORPUS_MASKED: &[(&str, &str)] = &[(
+    "v-corpus-bap-bye",
+    "40 frames of bye.bap (MPEG-4 BAP text, M = 296) as the reference encoder writes them: profile byte 0x81 (POSE_MASKED), version 1.2, the initial values that are not +0.0 stored after a 37-byte pose_mask",
+)];
+
+/// `enc` with the initial pose stored unmasked (the layout of SIB 1.1, `version_minor`
+/// `minor`), so the corpus vectors of suite 3 keep their bytes now that the encoder
+/// masks the pose when that is smaller. The frames are the same (spec 4.2).
+pub(crate) fn unmasked(mut enc: sibap_encoder::Encoded, minor: u8) -> Result<sibap_encoder::Encoded, String> {
+    if enc.file.header.pose_masked {
+        enc.file.header.pose_masked = false;
+        enc.file.header.version_minor = minor;
+        enc.bytes = enc.file.write().map_err(|e| format!("rewriting unmasked: {e}"))?;
+    }
+    Ok(enc)
+}
+
 /// ", anchor every N" for a vector's origin, or nothing.
 pub(crate) fn anchor_note(anchor_every: Option<u32>) -> String {
     anchor_every.map_or(String::new(), |a| format!(", anchor every {a}"))
@@ -81,6 +101,15 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
         opts.settings.anchor_every = anchor_every;
         let enc = encode(&motion, &opts).map_err(|e| format!("{name}: encoding {file}: {e}"))?;
         let origin = format!("reference encoder (improved, b = 8, K = {DEFAULT_K}, F = {fdf}, n_d = {nd}{})", anchor_note(anchor_every));
+        if let Some((_, what)) = CORPUS_MASKED.iter().find(|(n, _)| *n == name) {
+            if !enc.file.header.pose_masked {
+                return Err(format!("{name}: the encoder did not mask the initial pose"));
+            }
+            let masked = enc.clone();
+            let cl_masked = ["R-HEAD-15", "R-HEAD-13", "R-HEAD-2", "R-DEC-1"];
+            out.push(corpus_vector(&format!("{name}-masked"), what, &cl_masked, masked, file, frames, &origin));
+        }
+        let enc = unmasked(enc, sibap::format::VERSION_MINOR)?;
         out.push(corpus_vector(name, exercises, cl, enc, file, frames, &origin));
     }
     for &(name, file, asf, frames, nd, anchor_every, exercises, cl) in CORPUS_PREDICTIVE {
@@ -96,6 +125,7 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
             return Err(format!("{name}: the predictive encoder wrote segments of modes {modes:?}"));
         }
         let origin = format!("predictive encoder (default goal, n_d = {nd}{})", anchor_note(anchor_every));
+        let enc = unmasked(enc, sibap::format::VERSION_MINOR_PREDICTIVE)?;
         out.push(corpus_vector(name, exercises, cl, enc, file, frames, &origin));
     }
     Ok(out)

@@ -19,7 +19,7 @@
 //! `rans` (mode 2 stated once more), `rng`, `skel`, `clips` (seeded segments and the
 //! base clips), `builder`, [`REQUIREMENTS`], the definitions by concern (`valid`,
 //! `limits`, `framing`, `head`, `segments`, `skel_invalid`, `predictive_valid`,
-//! `predictive_invalid`, `corpus`), [`manifest()`] and the coverage table, and
+//! `predictive_invalid`, `pose_mask`, `corpus`), [`manifest()`] and the coverage table, and
 //! [`generate`] (the suite directory: plan, check, atomic writes).
 //!
 //! [`manifest()`] takes the SHA-256 function as a parameter; [`generate`] passes
@@ -39,6 +39,7 @@ pub mod generate;
 mod head;
 mod limits;
 mod manifest;
+mod pose_mask;
 mod predictive_invalid;
 mod predictive_valid;
 mod rans;
@@ -58,7 +59,7 @@ pub use writer::crc32;
 
 /// Bumped whenever a vector is added, changed or removed (with a note in
 /// `conformance/CHANGES.md`).
-pub const SUITE_VERSION: u32 = 3;
+pub const SUITE_VERSION: u32 = 4;
 
 // ---------------------------------------------------------------------------------
 // Vectors
@@ -121,6 +122,8 @@ pub fn synthetic_vectors() -> Vec<Vector> {
     skel_invalid::invalid_skel(&mut b);
     predictive_valid::valid_predictive(&mut b);
     predictive_invalid::invalid_predictive(&mut b);
+    pose_mask::valid_pose_mask(&mut b);
+    pose_mask::invalid_pose_mask(&mut b);
     b.out
 }
 

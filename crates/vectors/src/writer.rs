@@ -27,6 +27,10 @@ pub(crate) struct Head {
     pub(crate) mask: Vec<u8>,
     pub(crate) order: Vec<u16>,
     pub(crate) pose: Vec<f32>,
+    /// SIB 1.2 `pose_mask` (R-HEAD-15), written raw: when present it replaces the
+    /// `4M`-byte `initial_pose` by these bytes and then `pose[k]` for each `k < M`
+    /// whose bit is set (the `profile` byte is as given: [`Head::masked`] sets bit 7).
+    pub(crate) pose_mask: Option<Vec<u8>>,
 }
 
 impl Head {
@@ -37,7 +41,23 @@ impl Head {
             mask[k as usize >> 3] |= 1 << (k & 7);
         }
         assert_eq!(pose.len(), src as usize);
-        Head { major: 1, minor: 0, profile, bits, num: 30, den: 1, n, src, coded: order.len() as u16, fdf, nd, mask, order, pose }
+        Head { major: 1, minor: 0, profile, bits, num: 30, den: 1, n, src, coded: order.len() as u16, fdf, nd, mask, order, pose, pose_mask: None }
+    }
+    /// This header with a masked initial pose (SIB 1.2): `POSE_MASKED` (bit 7 of
+    /// `profile`) set, version 1.2, and the given mask; every value whose bit is clear
+    /// becomes `+0.0`, which is what a decoder outputs for it (so [`Clip::frames`]
+    /// stays the literal spec 7.1 from `pose`).
+    pub(crate) fn masked(mut self, pose_mask: Vec<u8>) -> Head {
+        assert_eq!(pose_mask.len(), self.mask.len());
+        for (k, v) in self.pose.iter_mut().enumerate() {
+            if (pose_mask[k >> 3] >> (k & 7)) & 1 == 0 {
+                *v = 0.0;
+            }
+        }
+        self.profile |= 0x80;
+        self.minor = 2;
+        self.pose_mask = Some(pose_mask);
+        self
     }
     pub(crate) fn m(&self) -> usize {
         self.order.len()
@@ -57,12 +77,31 @@ impl Head {
         for v in &self.order {
             p.extend_from_slice(&v.to_le_bytes());
         }
-        for v in &self.pose {
-            p.extend_from_slice(&v.to_le_bytes());
+        match &self.pose_mask {
+            None => {
+                for v in &self.pose {
+                    p.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            Some(pm) => {
+                p.extend_from_slice(pm);
+                for (k, v) in self.pose.iter().enumerate() {
+                    if (pm[k >> 3] >> (k & 7)) & 1 == 1 {
+                        p.extend_from_slice(&v.to_le_bytes());
+                    }
+                }
+            }
         }
         p
     }
-    /// Offset of `initial_pose` inside the payload.
+    /// Masked header: offset of the stored value of source DOF `k` inside the payload
+    /// (after the pose mask and the values of the set bits before `k`).
+    pub(crate) fn stored_value_at(&self, k: usize) -> usize {
+        let pm = self.pose_mask.as_ref().expect("a masked header");
+        let before = (0..k).filter(|&i| (pm[i >> 3] >> (i & 7)) & 1 == 1).count();
+        self.pose_at() + pm.len() + 4 * before
+    }
+    /// Offset of `initial_pose` (masked: of `pose_mask`) inside the payload.
     pub(crate) fn pose_at(&self) -> usize {
         24 + self.mask.len() + 2 * self.order.len()
     }
