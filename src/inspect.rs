@@ -5,7 +5,7 @@ use crate::prelude::*;
 
 use crate::decoder::{list_chunks, read_header, ChunkInfo};
 use crate::error::SibError;
-use crate::format::{CodingMode, FileHeader};
+use crate::format::{bit, CodingMode, FileHeader, HEAD_FIXED};
 use crate::limits::Limits;
 use crate::model::{read_each, ModelVisit, SegmentBody};
 
@@ -59,10 +59,10 @@ pub struct HeaderSummary {
     pub column_order: Vec<u16>,
     /// Source DOFs not coded (constant at their initial value).
     pub uncoded_dofs: Vec<u16>,
-    /// SIB 1.2 `POSE_MASKED` (R-HEAD-15): with the flag, how many initial values are
-    /// not `+0.0` (those the canonical writer stores; a file may store a `+0.0` too).
-    /// `None`, and left out of the JSON, without the flag, so reports of such files read
-    /// as before.
+    /// SIB 1.2 `POSE_MASKED` (R-HEAD-15): with the flag, `p`, the number of initial
+    /// values the file stores (the set bits of its `pose_mask`; a `+0.0` may be among
+    /// them). `None`, and left out of the JSON, without the flag, so reports of such
+    /// files read as before.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub initial_values_stored: Option<usize>,
 }
@@ -109,7 +109,16 @@ pub struct SegmentSummary {
     pub values_dropped: usize,
 }
 
-fn header_summary(h: &FileHeader) -> HeaderSummary {
+/// `p` of a masked `HEAD` in `bytes` (whose `HEAD` [`read_header`] accepted, so the
+/// payload starts at 16 and holds the whole pose mask): its set bits among the first M.
+fn stored_initial_values(h: &FileHeader, bytes: &[u8]) -> usize {
+    let src = h.source_dofs as usize;
+    let at = 16 + HEAD_FIXED + src.div_ceil(8) + 2 * h.coded_dofs();
+    let mask = bytes.get(at..at + src.div_ceil(8)).unwrap_or(&[]);
+    (0..src).filter(|&k| bit(mask, k)).count()
+}
+
+fn header_summary(h: &FileHeader, bytes: &[u8]) -> HeaderSummary {
     let coded: alloc::collections::BTreeSet<u16> = h.column_order.iter().copied().collect();
     HeaderSummary {
         version: format!("1.{}", h.version_minor),
@@ -126,7 +135,7 @@ fn header_summary(h: &FileHeader) -> HeaderSummary {
         segment_count: h.segment_count(),
         column_order: h.column_order.clone(),
         uncoded_dofs: (0..h.source_dofs).filter(|k| !coded.contains(k)).collect(),
-        initial_values_stored: h.pose_masked.then(|| h.stored_pose_values()),
+        initial_values_stored: h.pose_masked.then(|| stored_initial_values(h, bytes)),
     }
 }
 
@@ -153,7 +162,7 @@ pub fn inspect(bytes: &[u8]) -> Inspection {
     match model {
         Ok(file) => {
             let h = &file.header;
-            out.header = Some(header_summary(h));
+            out.header = Some(header_summary(h, bytes));
             out.skeleton = file.skeleton.as_ref().map(|(s, levels)| SkeletonSummary {
                 convention: s.convention,
                 joints: s.joints.len(),
@@ -189,7 +198,7 @@ pub fn inspect(bytes: &[u8]) -> Inspection {
             }
         }
         Err(e) => {
-            out.header = read_header(bytes, &limits).ok().as_ref().map(header_summary);
+            out.header = read_header(bytes, &limits).ok().as_ref().map(|h| header_summary(h, bytes));
             out.error = Some(framing_error.filter(|f| f.offset < e.offset).unwrap_or(e));
         }
     }

@@ -293,3 +293,28 @@ fn arbitrary_models_masked_decode_as_unmasked() {
     }
     assert!(checked > 100, "{checked} models checked");
 }
+
+#[test]
+fn the_validator_finds_a_masked_subnormal_where_it_is_stored_and_warns_about_the_version() {
+    // A +0.0 stored for DOF 1 (the file's own mask counts, not the values) and a
+    // subnormal for DOF 7: the subnormal is the third stored value.
+    let mut f = bap_file(true);
+    f.header.initial_pose[7] = f32::from_bits(1);
+    let bytes = f.write().unwrap();
+    let mut p = bytes[16..16 + 54].to_vec();
+    p[POSE_MASK_AT] |= 0b10;
+    p.splice(VALUES_AT + 4..VALUES_AT + 4, 0.0f32.to_le_bytes());
+    let bytes = rebuild_head(&bytes, &p);
+    let r = sibap::validator::validate(&bytes);
+    assert!(r.valid, "{:?}", r.issues);
+    let sub = r.issues.iter().find(|i| i.code == "I_SUBNORMAL_VALUES").expect("subnormal reported");
+    assert_eq!(sub.offset, HEAD_AT + (VALUES_AT + 8) as u64);
+    assert!(!r.issues.iter().any(|i| i.code == "W_MASKED_POSE_BEFORE_1_2" || i.code == "I_MINOR_VERSION"), "{:?}", r.issues);
+    // The same file saying 1.1: the warning, at version_minor.
+    let mut p2 = p.clone();
+    p2[1] = 1;
+    let r = sibap::validator::validate(&rebuild_head(&bytes, &p2));
+    let w = r.issues.iter().find(|i| i.code == "W_MASKED_POSE_BEFORE_1_2").expect("warning");
+    assert_eq!(w.offset, HEAD_AT + 1);
+    assert!(sibap::validator::ISSUE_CODES.iter().any(|(c, _, _)| *c == "W_MASKED_POSE_BEFORE_1_2"));
+}

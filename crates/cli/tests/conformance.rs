@@ -371,6 +371,11 @@ fn validator_warnings_and_infos() {
     lacks("v-skel-bvh", "I_UNKNOWN_ANCILLARY_CHUNK");
     has("v-head-minor-255", "I_MINOR_VERSION");
     lacks("v-pred-basic", "I_MINOR_VERSION");
+    lacks("v-head-pose-masked-bap", "I_MINOR_VERSION");
+    has("v-head-pose-masked-minor-1", "W_MASKED_POSE_BEFORE_1_2");
+    lacks("v-head-pose-masked-bap", "W_MASKED_POSE_BEFORE_1_2");
+    lacks("v-head-pose-masked-m11-pred", "W_MASKED_POSE_BEFORE_1_2");
+    lacks("v-pred-basic", "W_MASKED_POSE_BEFORE_1_2");
     has("v-pred-minor-0", "W_PREDICTIVE_IN_1_0");
     lacks("v-pred-basic", "W_PREDICTIVE_IN_1_0");
     has("v-values-subnormal", "I_SUBNORMAL_VALUES");
