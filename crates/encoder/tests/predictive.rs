@@ -132,16 +132,20 @@ fn size_from_layout(file: &SibFile) -> usize {
 fn demo_walk_meets_the_default_bound_and_decodes_everywhere() {
     let motion = sibap_motion::demo::walk();
     let out = encode_predictive(&motion, &PredictiveOptions::default()).unwrap();
-    assert_eq!(out.file.header.version_minor, 1, "a file with mode-2 segments says 1.1");
+    // Mode 2 says 1.1, unless the initial pose is masked (SIB 1.2), which says 1.2.
+    let h = &out.file.header;
+    assert_eq!(h.version_minor, if h.pose_masked { 2 } else { 1 }, "a file with mode-2 segments says 1.1 (1.2 when masked)");
+    assert_eq!(h.pose_masked, h.masking_saves(), "the pose is masked exactly when that is smaller");
     assert!(out.file.segments.iter().all(|s| s.mode() == CodingMode::Predictive));
     let def = out.report.def_cm.expect("the demo skeleton is in cm");
     assert!(def <= DEFAULT_DEF_CM, "DEF {def} cm over the default bound");
     assert!(def > 0.5 * DEFAULT_DEF_CM, "the step search should use most of the bound, DEF {def}");
     check_encoded(&out);
     assert_eq!(out.bytes.len(), size_from_layout(&out.file));
-    // A v1 encoding of the same motion stays a 1.0 file.
+    // A v1 encoding of the same motion stays a 1.0 file, or 1.2 with a masked pose.
     let v1 = encode(&motion, &EncodeOptions::fixed(0, 120, 0.1)).unwrap();
-    assert_eq!(v1.file.header.version_minor, 0);
+    assert_eq!(v1.file.header.version_minor, if v1.file.header.pose_masked { 2 } else { 0 });
+    assert_eq!(v1.file.header.pose_masked, h.pose_masked, "both encoders mask the same initial pose");
 }
 
 #[test]
