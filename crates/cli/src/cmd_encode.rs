@@ -163,9 +163,19 @@ impl Job {
     }
     fn format_name(&self) -> &'static str {
         if self.predictive.is_some() {
-            "SIB 1.1 (predictive segments; needs a SIB 1.1 decoder)"
+            "SIB 1.1 (predictive segments; needs a SIB 1.1 decoder, 1.2 where the initial pose is masked)"
         } else {
-            "SIB 1.0 (the paper's index tables and sparsing; every SIB decoder)"
+            "SIB 1.0 (the paper's index tables and sparsing; every SIB decoder, 1.2 where the initial pose is masked)"
+        }
+    }
+    /// The format of one encoding: as [`Job::format_name`], but SIB 1.2 when the
+    /// encoder masked the initial pose (spec 4, R-HEAD-15), which a 1.0 or 1.1
+    /// decoder rejects.
+    fn format_of(&self, e: &Encoded) -> &'static str {
+        match (self.predictive.is_some(), e.file.header.pose_masked) {
+            (true, true) => "SIB 1.2 (predictive segments, masked initial pose; needs a SIB 1.2 decoder)",
+            (false, true) => "SIB 1.2 (the paper's index tables and sparsing, masked initial pose; needs a SIB 1.2 decoder)",
+            _ => self.format_name(),
         }
     }
 }
@@ -299,7 +309,7 @@ pub struct DemoArgs {
 #[derive(serde::Serialize)]
 struct Report {
     motion: String,
-    /// "SIB 1.1 ..." or "SIB 1.0 ...".
+    /// "SIB 1.1 ...", "SIB 1.0 ..." or, with a masked initial pose, "SIB 1.2 ...".
     format: String,
     /// The goal, in words.
     goal: String,
@@ -373,7 +383,7 @@ fn report_of(name: &str, motion: &Motion, e: &Encoded, job: &Job, src: &Source, 
     let s = &e.stats;
     Report {
         motion: name.to_string(),
-        format: job.format_name().to_string(),
+        format: job.format_of(e).to_string(),
         goal: goal_text(job),
         bound: bound.map(|b| b.0),
         bound_on: bound.map(|b| b.1.to_string()),
@@ -809,7 +819,12 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<ExitCode> {
     };
     let other = with_spinner("encoding the demo walk in the other format", || encode_motion(&m, &other_job, false))?;
     let column = |job: &Job, e: &Encoded, goal: String| DemoColumn {
-        format: if job.predictive.is_some() { "SIB 1.1 predictive".into() } else { "SIB 1.0 (paper)".into() },
+        format: match (job.predictive.is_some(), e.file.header.pose_masked) {
+            (true, false) => "SIB 1.1 predictive".into(),
+            (true, true) => "SIB 1.2 predictive (masked initial pose)".into(),
+            (false, false) => "SIB 1.0 (paper)".into(),
+            (false, true) => "SIB 1.2 (paper, masked initial pose)".into(),
+        },
         goal,
         bytes: e.bytes.len(),
         def_cm: e.report.def_cm.unwrap_or(e.report.def),

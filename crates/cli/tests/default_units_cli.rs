@@ -80,19 +80,26 @@ fn measured_max_error(motion: &sibap_motion::Motion, sib: &Path) -> f64 {
     Reference::new(motion).unwrap().measure(&d.frames).max_error
 }
 
+/// The format the default encoder reports: SIB 1.1 predictive, or SIB 1.2 when it
+/// masked the initial pose.
+fn predictive_format(f: &serde_json::Value) -> bool {
+    let f = f.as_str().unwrap_or("");
+    f.contains("predictive") && (f.starts_with("SIB 1.1") || f.starts_with("SIB 1.2"))
+}
+
 #[test]
 fn the_default_encode_is_predictive_and_meets_its_bound() {
     // The demo needs no corpus: its report says what was written.
     let v = ok_json(&["demo", "--json"]);
     let r = &v["report"];
-    assert!(r["format"].as_str().unwrap().starts_with("SIB 1.1"), "{r}");
+    assert!(predictive_format(&r["format"]), "{r}");
     assert_eq!(r["bound_on"], "max error");
     assert_eq!(r["bound"], 0.25);
     assert_eq!(r["bound_met"], true);
     assert!(r["max_error"].as_f64().unwrap() <= 0.25);
     let side = v["side_by_side"].as_array().unwrap();
     assert_eq!(side.len(), 2);
-    assert!(side[0]["format"].as_str().unwrap().contains("1.0") && side[1]["format"].as_str().unwrap().contains("1.1"), "{side:?}");
+    assert!(side[0]["format"].as_str().unwrap().contains("paper") && predictive_format(&side[1]["format"]), "{side:?}");
     assert!(side.iter().all(|c| c["decode_ns_per_frame"].as_f64().unwrap() > 0.0));
 
     // A corpus clip: the file really is SIB 1.1 predictive and the bound holds when
@@ -102,9 +109,10 @@ fn the_default_encode_is_predictive_and_meets_its_bound() {
     let chain = dir.path().join("chain.bvh");
     std::fs::write(&chain, chain_bvh()).unwrap();
     let v = ok_json(&["encode", s(&chain), "--cm-per-unit", "1", "-o", s(&out), "--json"]);
-    assert!(v["format"].as_str().unwrap().starts_with("SIB 1.1"), "{v}");
+    assert!(predictive_format(&v["format"]), "{v}");
     let d = sibap::decode(&std::fs::read(&out).unwrap(), Default::default()).unwrap();
-    assert_eq!(d.header.version_minor, 1, "SIB 1.1");
+    // SIB 1.1, or 1.2 when the encoder masked the initial pose (spec 4, R-HEAD-15).
+    assert_eq!(d.header.version_minor, if d.header.pose_masked { 2 } else { 1 }, "SIB 1.1 (1.2 masked)");
     let m = sibap_motion::load(&chain, None, None).unwrap();
     let max = measured_max_error(&m, &out);
     assert!(max <= 0.25, "max joint error {max} cm > the default 0.25");
@@ -113,7 +121,7 @@ fn the_default_encode_is_predictive_and_meets_its_bound() {
     let c = corpus();
     let amc = c.join("amc/35_01.amc");
     let v = ok_json(&["encode", s(&amc), "-o", s(&dir.path().join("walk.sib")), "--json"]);
-    assert!(v["format"].as_str().unwrap().starts_with("SIB 1.1"));
+    assert!(predictive_format(&v["format"]), "{v}");
     assert_eq!(v["unit"], "cm");
     assert_eq!(v["bound_met"], true);
     assert!(v["max_error"].as_f64().unwrap() <= 0.25);
@@ -125,13 +133,15 @@ fn the_default_encode_is_predictive_and_meets_its_bound() {
 #[test]
 fn the_v1_encoder_stays_reachable() {
     let v = ok_json(&["demo", "--v1", "--fdf", "0", "--nd", "359", "--json"]);
-    assert!(v["report"]["format"].as_str().unwrap().starts_with("SIB 1.0"), "{v}");
+    let f = v["report"]["format"].as_str().unwrap();
+    assert!(f.contains("the paper's index tables") && (f.starts_with("SIB 1.0") || f.starts_with("SIB 1.2")), "{v}");
     let dir = temp();
     let out = dir.path().join("v1.sib");
     let o = run(&["demo", "--paper", "--fdf", "4", "--nd", "100", "-o", s(&out)]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let d = sibap::decode(&std::fs::read(&out).unwrap(), Default::default()).unwrap();
-    assert_eq!(d.header.version_minor, 0, "SIB 1.0");
+    // SIB 1.0, or 1.2 when the encoder masked the initial pose (spec 4, R-HEAD-15).
+    assert_eq!(d.header.version_minor, if d.header.pose_masked { 2 } else { 0 }, "SIB 1.0 (1.2 masked)");
     // --predictive with a v1.0-only option is a contradiction.
     assert!(!run(&["demo", "--predictive", "--v1"]).status.success());
 }
