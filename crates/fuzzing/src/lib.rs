@@ -1038,7 +1038,8 @@ pub fn arbitrary_predictive_options(u: &mut Unstructured<'_>, frames: usize) -> 
 }
 
 /// The predictive encoder on one motion: it must not panic or build an invalid file;
-/// a file it returns is canonical, of its predicted size, declares 1.1, decodes bit
+/// a file it returns is canonical, of its predicted size, declares 1.1 (1.2 with a
+/// masked initial pose), decodes bit
 /// for bit to the encoder's reconstruction (whole and in 7-byte pieces) and meets the
 /// error bound it was given, with a peak heap within its own estimate. Option, input
 /// and infeasibility errors are fine (a motion past the default decoder limits is
@@ -1058,8 +1059,13 @@ pub fn encode_predictive_checks(motion: &sibap_motion::Motion, p: &sibap_encoder
     let what = format!("{p:?}");
     assert_eq!(out.file.write().as_deref().map_err(|e| e.to_string()), Ok(&out.bytes[..]), "{what}: bytes are not the model's canonical bytes");
     assert_eq!(out.bytes.len() as u64, sibap_encoder::predicted_size(&out.file), "{what}: size differs from the prediction");
-    if !out.file.segments.is_empty() {
-        assert_eq!(out.file.header.version_minor, 1, "{what}: a file with mode-2 segments says 1.1");
+    // Mode 2 says 1.1; a masked initial pose (SIB 1.2, set exactly when it is smaller) 1.2.
+    let h = &out.file.header;
+    assert_eq!(h.pose_masked, h.masking_saves(), "{what}: the initial pose is masked exactly when that makes HEAD smaller");
+    if h.pose_masked {
+        assert_eq!(h.version_minor, 2, "{what}: a file with a masked initial pose says 1.2");
+    } else if !out.file.segments.is_empty() {
+        assert_eq!(h.version_minor, 1, "{what}: a file with mode-2 segments says 1.1");
     }
     let d = sibap::decode(&out.bytes, DecoderOptions::default()).unwrap_or_else(|e| panic!("{what}: the encoding does not decode: {e}"));
     assert!(bits(&d.frames) == bits(&out.decoded), "{what}: the decoder's frames differ from the encoder's reconstruction");

@@ -142,7 +142,7 @@ fn decode<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py,
 /// read_header(data) -> dict
 ///
 /// Read and validate only the file's header (``HEAD``). Returns a dict with
-/// ``version``, ``profile``, ``index_bits``, ``frame_rate`` (num, den), ``fps``,
+/// ``version``, ``profile``, ``pose_masked``, ``index_bits``, ``frame_rate`` (num, den), ``fps``,
 /// ``frame_count``, ``source_dofs``, ``coded_dofs``, ``fdf``, ``segment_frames``,
 /// ``column_order`` and ``initial_pose``. Raises ``SibError``.
 #[pyfunction]
@@ -152,6 +152,8 @@ fn read_header<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound
     let d = PyDict::new(py);
     d.set_item("version", format!("{}.{}", sibap::format::VERSION_MAJOR, h.version_minor))?;
     d.set_item("profile", h.profile as u8)?;
+    // SIB 1.2: the initial pose was stored masked (R-HEAD-15); `initial_pose` is whole either way.
+    d.set_item("pose_masked", h.pose_masked)?;
     d.set_item("index_bits", h.index_bits)?;
     d.set_item("frame_rate", (h.frame_rate.num, h.frame_rate.den))?;
     d.set_item("fps", h.frame_rate.num as f64 / h.frame_rate.den as f64)?;
