@@ -209,7 +209,8 @@ fn model() -> impl Strategy<Value = SibFile> {
             let header = FileHeader {
                 version_minor: 1,
                 profile: Profile::from_code(profile).unwrap_or(Profile::Generic),
-                pose_masked: false,
+                // Profile code 2 (no profile) stands for a masked pose of either length.
+                pose_masked: profile == 2,
                 index_bits,
                 frame_rate: FrameRate::new(30, 1),
                 frame_count,
@@ -299,6 +300,7 @@ proptest! {
         }
         let h = &file.header;
         let _ = (h.coded_dofs(), h.index_width(), h.segment_count(), h.rows_of_segment(s), h.dof_mask(), h.head_payload_len(), h.default_dof_name(k));
+        let _ = (h.pose_mask(), h.stored_pose_values(), h.masking_saves(), h.pose_value_offset(k), h.profile_byte());
         decode_everything(&bytes);
     }
 
