@@ -3,7 +3,8 @@
 //! The format crate of SIB (`spec/SIB.md`), a compressed container for joint-angle
 //! streams (MPEG-4 body animation parameters, motion capture) built on the
 //! *BAP-Indexing* and *BAP-Sparsing* coding of Chattopadhyay, Bhandarkar and Li (IEEE
-//! Trans. Multimedia, 2007), with SIB 1.1's predictive segments.
+//! Trans. Multimedia, 2007), with SIB 1.1's predictive segments and SIB 1.2's masked
+//! initial pose ([`FileHeader::pose_masked`]).
 //!
 //! This crate reads, checks and writes SIB bytes and nothing else: it knows no motion
 //! file format and holds no encoder (those are the workspace's `sibap-motion` and
