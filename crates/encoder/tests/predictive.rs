@@ -113,7 +113,11 @@ fn size_from_layout(file: &SibFile) -> usize {
     let h = &file.header;
     let (m, f) = (h.coded_dofs(), h.fdf as usize);
     let skel = file.skeleton.as_ref().map_or(0, |(s, l)| 12 + sibap::skel::write_skel(s, l).unwrap().len());
-    let mut size = format::FILE_CONSTANT + (h.source_dofs as usize).div_ceil(8) + 2 * m + 4 * h.source_dofs as usize + skel;
+    let src = h.source_dofs as usize;
+    // Spec 4: 4M bytes of initial pose, or with POSE_MASKED (R-HEAD-15) a pose mask
+    // and the values that are not +0.0.
+    let pose = if h.pose_masked { src.div_ceil(8) + 4 * h.initial_pose.iter().filter(|v| v.to_bits() != 0).count() } else { 4 * src };
+    let mut size = format::FILE_CONSTANT + src.div_ceil(8) + 2 * m + pose + skel;
     for s in &file.segments {
         let SegmentBody::Predictive { columns, residuals, .. } = &s.body else { panic!("predictive only") };
         let stream = encode_residuals(columns, s.rows as usize, residuals).unwrap().len();
@@ -128,16 +132,20 @@ fn size_from_layout(file: &SibFile) -> usize {
 fn demo_walk_meets_the_default_bound_and_decodes_everywhere() {
     let motion = sibap_motion::demo::walk();
     let out = encode_predictive(&motion, &PredictiveOptions::default()).unwrap();
-    assert_eq!(out.file.header.version_minor, 1, "a file with mode-2 segments says 1.1");
+    // Mode 2 says 1.1, unless the initial pose is masked (SIB 1.2), which says 1.2.
+    let h = &out.file.header;
+    assert_eq!(h.version_minor, if h.pose_masked { 2 } else { 1 }, "a file with mode-2 segments says 1.1 (1.2 when masked)");
+    assert_eq!(h.pose_masked, sibap_encoder::pose_mask_pays(h), "the pose is masked exactly when that saves enough");
     assert!(out.file.segments.iter().all(|s| s.mode() == CodingMode::Predictive));
     let def = out.report.def_cm.expect("the demo skeleton is in cm");
     assert!(def <= DEFAULT_DEF_CM, "DEF {def} cm over the default bound");
     assert!(def > 0.5 * DEFAULT_DEF_CM, "the step search should use most of the bound, DEF {def}");
     check_encoded(&out);
     assert_eq!(out.bytes.len(), size_from_layout(&out.file));
-    // A v1 encoding of the same motion stays a 1.0 file.
+    // A v1 encoding of the same motion stays a 1.0 file, or 1.2 with a masked pose.
     let v1 = encode(&motion, &EncodeOptions::fixed(0, 120, 0.1)).unwrap();
-    assert_eq!(v1.file.header.version_minor, 0);
+    // The v1.0 encoder never masks: its files are for every SIB decoder.
+    assert_eq!((v1.file.header.version_minor, v1.file.header.pose_masked), (0, false));
 }
 
 #[test]
@@ -213,6 +221,7 @@ fn small_file(columns: Vec<ColumnCoding>, floats: Vec<f32>, residuals: Vec<i32>,
     let header = FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),
         frame_count: 1 + rows as u32,
