@@ -165,7 +165,7 @@ impl Job {
         if self.predictive.is_some() {
             "SIB 1.1 (predictive segments; needs a SIB 1.1 decoder, 1.2 where the initial pose is masked)"
         } else {
-            "SIB 1.0 (the paper's index tables and sparsing; every SIB decoder, 1.2 where the initial pose is masked)"
+            "SIB 1.0 (the paper's index tables and sparsing; every SIB decoder)"
         }
     }
     /// The format of one encoding: as [`Job::format_name`], but SIB 1.2 when the
