@@ -532,6 +532,10 @@ type Sink<'s> = dyn FnMut(Event<'_>) + 's;
 /// segment is output whole or not at all).
 /// The event is sent in both cases, so that [`decode_into`] can report the ranges.
 fn lost(sink: &mut Sink<'_>, direct: Option<&mut [f32]>, m: usize, first_frame: u32, count: u32) {
+    // Nothing lost (a damaged segment followed by an intact copy of itself): no event.
+    if count == 0 {
+        return;
+    }
     if let Some(out) = direct {
         let last = first_frame as usize - 1;
         for i in first_frame as usize..(first_frame + count) as usize {

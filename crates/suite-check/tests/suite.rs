@@ -318,65 +318,100 @@ fn every_limit_is_applied_at_its_field_and_equality_passes() {
     assert!(checked.iter().all(|&c| c >= 5), "limits exercised on too few vectors: {checked:?}");
 }
 
-/// Spec 7.3, the reference decoder's recovery mode: a `SEGM` whose CRC fails is
-/// skipped, and so is every following `SEGM` up to the next anchored one, where
-/// decoding resumes; the frames in between are reported lost (to `n` when no anchor
-/// follows), every other frame is the intact file's. Checked for every segment of
-/// every valid vector with anchors, through `decode`, `decode_into` and the streaming
-/// decoder's `Lost` events.
+/// A file's chunks as `(type, payload)`, and a file from them (each CRC computed;
+/// `bad_crc` names a chunk whose CRC is flipped).
+fn split(bytes: &[u8]) -> Vec<([u8; 4], Vec<u8>)> {
+    chunks(bytes).into_iter().map(|(at, ty, len)| (ty, bytes[at as usize + 8..at as usize + 8 + len as usize].to_vec())).collect()
+}
+
+fn join(parts: &[([u8; 4], Vec<u8>)], bad_crc: Option<usize>) -> Vec<u8> {
+    let mut out = sibap::format::SIGNATURE.to_vec();
+    for (i, (ty, p)) in parts.iter().enumerate() {
+        out.extend_from_slice(&(p.len() as u32).to_le_bytes());
+        out.extend_from_slice(ty);
+        out.extend_from_slice(p);
+        let mut h = crc32fast::Hasher::new();
+        h.update(ty);
+        h.update(p);
+        let crc = h.finalize() ^ if bad_crc == Some(i) { 0x5A } else { 0 };
+        out.extend_from_slice(&crc.to_le_bytes());
+    }
+    out
+}
+
+/// One recovery case: `damaged` decoded with `ResumeAtAnchor` loses exactly `lost`
+/// (the other frames are `clean`'s; a lost frame repeats the last frame before it),
+/// through `decode`, `decode_into` and the streaming decoder's `Lost` events.
+fn recovers(damaged: &[u8], clean: &[u32], m: usize, lost: Vec<std::ops::Range<u32>>, what: &str) {
+    let opts = DecoderOptions::default().with_recovery(sibap::Recovery::ResumeAtAnchor);
+    let d = decode(damaged, opts).unwrap_or_else(|err| panic!("{what}: {err}"));
+    assert_eq!(d.lost, lost, "{what}: lost ranges");
+    assert_eq!(d.lost_frames(), lost.iter().map(|r| (r.end - r.start) as u64).sum::<u64>(), "{what}: lost_frames");
+    let got = bits(&d.frames);
+    assert_eq!(got.len(), clean.len(), "{what}: n rows");
+    for i in 0..clean.len() / m {
+        let want = lost.iter().find(|r| r.contains(&(i as u32))).map_or(i, |r| r.start as usize - 1);
+        assert!(got[i * m..(i + 1) * m] == clean[want * m..(want + 1) * m], "{what}: frame {i}");
+    }
+    let mut buf = vec![0f32; clean.len()];
+    let into = decode_into(damaged, &mut buf, opts).unwrap_or_else(|err| panic!("{what}: decode_into: {err}"));
+    assert!(into.lost == d.lost && into.lost_frames() == d.lost_frames() && bits(&buf) == got, "{what}: decode_into");
+    let mut dec = StreamDecoder::new(opts);
+    let mut events = Vec::new();
+    for piece in damaged.chunks(1) {
+        dec.feed(piece, &mut |ev| {
+            if let Event::Lost { first_frame, count } = ev {
+                events.push(first_frame..first_frame + count);
+            }
+        })
+        .unwrap();
+    }
+    dec.finish().unwrap();
+    assert_eq!(events, d.lost, "{what}: streaming Lost events");
+}
+
+/// Spec 7.3, the reference decoder's recovery mode: a `SEGM` whose CRC fails, or that
+/// fails a check of section 5 (here its `row_count`, with the CRC made good), is
+/// skipped, and so is every following `SEGM` up to the next anchored one whose
+/// `first_frame` is a segment boundary past the loss, where decoding resumes; the
+/// frames in between are reported lost (to `n` when no anchor follows), every other
+/// frame is the intact file's. Checked for every segment of every valid vector. And a
+/// damaged anchored segment followed by an intact copy of itself (a resend) loses
+/// nothing: the copy's `first_frame` is where the loss began.
 #[test]
 fn recovery_resumes_at_the_next_anchor() {
-    let mut damaged = 0;
+    let (mut damaged, mut resent) = (0, 0);
     for e in manifest().vectors {
         let ExpectEntry::Decode { output, .. } = &e.expect else { continue };
         let bytes = read(&e.file);
         let clean = expected_bits(&read(output));
         let h = sibap::read_header(&bytes, &Limits::default()).unwrap();
         let (n, m) = (h.frame_count, h.source_dofs as usize);
-        let segs: Vec<(u64, u32, u32, bool)> = chunks(&bytes)
-            .into_iter()
-            .filter(|c| &c.1 == b"SEGM")
-            .map(|(at, _, len)| {
-                let p = at as usize + 8;
-                (at, len, u32::from_le_bytes(bytes[p..p + 4].try_into().unwrap()), bytes[p + 7] & 1 == 1)
-            })
+        let parts = split(&bytes);
+        assert!(join(&parts, None) == bytes, "{}: the chunks rejoin to the file", e.name);
+        let segs: Vec<(usize, u32, bool)> = parts
+            .iter()
+            .enumerate()
+            .filter(|(_, (ty, _))| ty == b"SEGM")
+            .map(|(i, (_, p))| (i, u32::from_le_bytes(p[..4].try_into().unwrap()), p[7] & 1 == 1))
             .collect();
-        if !segs.iter().any(|s| s.3) {
-            continue;
-        }
-        let opts = DecoderOptions::default().with_recovery(sibap::Recovery::ResumeAtAnchor);
-        for (k, &(at, len, first, _)) in segs.iter().enumerate() {
-            let mut b = bytes.clone();
-            b[at as usize + 8 + len as usize] ^= 0x5A; // the CRC's first byte
-            let resume = segs[k + 1..].iter().find(|s| s.3).map_or(n, |s| s.2);
-            let what = format!("{}: segment {k} damaged", e.name);
-            let d = decode(&b, opts).unwrap_or_else(|err| panic!("{what}: {err}"));
-            assert_eq!(d.lost, vec![first..resume], "{what}: lost ranges");
-            assert_eq!(d.lost_frames(), (resume - first) as u64, "{what}: lost_frames");
-            let got = bits(&d.frames);
-            for i in 0..n as usize {
-                let want = if (first..resume).contains(&(i as u32)) { first as usize - 1 } else { i };
-                assert!(got[i * m..(i + 1) * m] == clean[want * m..(want + 1) * m], "{what}: frame {i}");
-            }
-            let mut buf = vec![0f32; n as usize * m];
-            let into = decode_into(&b, &mut buf, opts).unwrap_or_else(|err| panic!("{what}: decode_into: {err}"));
-            assert!(into.lost == d.lost && into.lost_frames() == d.lost_frames() && bits(&buf) == got, "{what}: decode_into");
-            let mut dec = StreamDecoder::new(opts);
-            let mut events = Vec::new();
-            for piece in b.chunks(1) {
-                dec.feed(piece, &mut |ev| {
-                    if let Event::Lost { first_frame, count } = ev {
-                        events.push(first_frame..first_frame + count);
-                    }
-                })
-                .unwrap();
-            }
-            dec.finish().unwrap();
-            assert_eq!(events, d.lost, "{what}: streaming Lost events");
+        for (k, &(i, first, anchored)) in segs.iter().enumerate() {
+            let resume = segs[k + 1..].iter().find(|s| s.2).map_or(n, |s| s.1);
+            let what = format!("{}: segment {k}", e.name);
+            recovers(&join(&parts, Some(i)), &clean, m, vec![first..resume], &format!("{what}, CRC damaged"));
+            let mut bad = parts.clone();
+            bad[i].1[4..6].copy_from_slice(&0u16.to_le_bytes());
+            recovers(&join(&bad, None), &clean, m, vec![first..resume], &format!("{what}, row_count 0"));
             damaged += 1;
+            if anchored {
+                let mut again = parts.clone();
+                again.insert(i + 1, parts[i].clone());
+                recovers(&join(&again, Some(i)), &clean, m, vec![], &format!("{what}, damaged then resent"));
+                resent += 1;
+            }
         }
     }
-    assert!(damaged >= 5, "{damaged} damaged segments checked");
+    assert!(damaged >= 100 && resent >= 5, "{damaged} damaged segments, {resent} resent");
 }
 
 /// `Recovery::Salvage` (the reference's own mode beyond spec 7.3): a valid vector cut

@@ -464,17 +464,19 @@ pub(crate) fn invalid_segments(b: &mut Builder) {
             g.at(2),
         );
         // From an all-zero pose: no frame of the overflowing segment may be output
-        // even though the pose itself is small (a decoder that proves "cannot
-        // overflow" from |pose| x rows x max|value| instead of the sum skips the
-        // check; found by the mutation run).
+        // even though the pose itself is small and every single step is below 1e38
+        // (a decoder that proves "cannot overflow" from a product with |pose|, or
+        // from |pose| + rows + max|value|, instead of |pose| + rows x max|value|,
+        // skips the check; found by the mutation run).
         let zero = Head::new(0, 8, 9, 2, vec![0, 1], 0, 4, vec![0.0, 0.0]);
-        let big = Seg::new(1, 0, None, vec![2.0e38, 1.0], vec![vec![Cell::I(0), Cell::I(1)]; 4]);
+        // 9e37 per row: below 1e38 itself, so only the sum over the rows shows the risk.
+        let big = Seg::new(1, 0, None, vec![9.0e37, 1.0], vec![vec![Cell::I(0), Cell::I(1)]; 4]);
         let c = Clip { head: zero, skel: None, segs: vec![big] };
         assert_eq!(c.frames(), Err(0));
         let g = c.file();
         b.invalid_file(
             "x-overflow-zero-pose",
-            "from an all-zero initial pose the first segment adds 2e38 per row: infinite in its second row, so none of its frames may be output",
+            "from an all-zero initial pose the first segment adds 9e37 per row: infinite in its fourth row, so none of its frames may be output",
             &["R-DEC-2", "R-STREAM-1"],
             &g,
             ErrorCode::Overflow,
