@@ -14,17 +14,14 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("repository root")
 }
 
-/// A directory holding this crate's static and shared libraries. `cargo build` puts
-/// them in `target/<profile>` (the test executable's `deps/` is below it), but
-/// `cargo test` alone does not, so when they are missing they are built here, into a
-/// target directory of their own (the running `cargo test` holds the main one's lock).
+/// A directory holding this crate's static and shared libraries, built for this
+/// test. Always built (incrementally) into a target directory of its own: libraries
+/// left in `target/<profile>` by an earlier `cargo build` may be stale, and the
+/// running `cargo test` holds the main target directory's lock.
 fn lib_dir() -> PathBuf {
     let libs = ["libsibap_capi.a", "libsibap_capi.so"];
     let exe = std::env::current_exe().expect("test executable");
     let dir = exe.parent().and_then(Path::parent).expect("target/<profile>").to_path_buf();
-    if libs.iter().all(|l| dir.join(l).is_file()) {
-        return dir;
-    }
     let own = dir.parent().expect("target").join("capi-test");
     let status = std::process::Command::new(env!("CARGO"))
         .args(["build", "--quiet", "-p", "sibap-capi", "--target-dir"])

@@ -101,7 +101,7 @@ fn expected_bits(bytes: &[u8]) -> Vec<u32> {
 #[test]
 fn the_runner_passes_the_reference_on_every_vector() {
     let m = manifest();
-    assert!(m.vectors.len() >= 295, "{} vectors", m.vectors.len());
+    assert!(m.vectors.len() >= 296, "{} vectors", m.vectors.len());
     for e in &m.vectors {
         let bytes = read(&e.file);
         let (out, skel_ignored) = match &e.expect {

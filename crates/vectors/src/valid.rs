@@ -439,6 +439,16 @@ pub(crate) fn valid_vectors(b: &mut Builder) {
             &["R-SEG-3", "R-SEG-11", "R-DEC-1"],
             &Clip { head, skel: None, segs: vec![sparse_seg(vec![0.0, 0.5, 0.25], 3)] },
         );
+        // b = 2, three entries and no zero: dense needs a fourth, -0.0, which just
+        // fits (2^2): advice, with the entry counted.
+        let q = pose(6, 93);
+        let head = Head::new(0, 2, 9, 6, (0..6).collect(), 1, 8, q);
+        b.valid(
+            "v-sparse-dense-entry-fits",
+            "as v-sparse-dense-smaller with b = 2 and a table of 3 nonzero entries: dense needs a -0.0 entry, the fourth of 2^2, and is still smaller (validator info)",
+            &["R-SEG-3", "R-SEG-5", "R-SEG-11"],
+            &Clip { head, skel: None, segs: vec![sparse_seg(vec![0.5, 0.25, 0.125], 3)] },
+        );
         let head = Head::new(0, 1, 9, 6, (0..6).collect(), 1, 8, p);
         b.valid(
             "v-sparse-dense-table-full",
