@@ -101,7 +101,7 @@ fn expected_bits(bytes: &[u8]) -> Vec<u32> {
 #[test]
 fn the_runner_passes_the_reference_on_every_vector() {
     let m = manifest();
-    assert!(m.vectors.len() >= 296, "{} vectors", m.vectors.len());
+    assert!(m.vectors.len() >= 297, "{} vectors", m.vectors.len());
     for e in &m.vectors {
         let bytes = read(&e.file);
         let (out, skel_ignored) = match &e.expect {
@@ -408,6 +408,13 @@ fn recovery_resumes_at_the_next_anchor() {
                 again.insert(i + 1, parts[i].clone());
                 recovers(&join(&again, Some(i)), &clean, m, vec![], &format!("{what}, damaged then resent"));
                 resent += 1;
+            }
+            // A stale copy of an earlier anchored segment after the damage is not a
+            // resume point (its first_frame is before the loss): skipped.
+            if let Some(&(j, _, true)) = k.checked_sub(1).map(|p| &segs[p]) {
+                let mut stale = parts.clone();
+                stale.insert(i + 1, parts[j].clone());
+                recovers(&join(&stale, Some(i)), &clean, m, vec![first..resume], &format!("{what}, damaged, then segment {} again", k - 1));
             }
         }
     }

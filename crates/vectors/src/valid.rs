@@ -449,6 +449,35 @@ pub(crate) fn valid_vectors(b: &mut Builder) {
             &["R-SEG-3", "R-SEG-5", "R-SEG-11"],
             &Clip { head, skel: None, segs: vec![sparse_seg(vec![0.5, 0.25, 0.125], 3)] },
         );
+        // The pose value -0.0 plus a +0.0 entry in row 0 is +0.0, so when row 1 drops
+        // that column, dense's +0.0 entry serves and no entry is added (a validator
+        // that does not follow the pose, or subtracts, asks for one more).
+        let mut z = pose(6, 94);
+        z[4] = -0.0;
+        let head = Head::new(0, 8, 9, 6, (0..6).collect(), 1, 8, z);
+        let cells: Vec<Vec<Cell>> = (0..8)
+            .map(|r| {
+                (0..6)
+                    .map(|j| {
+                        if r == 1 && j == 4 {
+                            Cell::Drop
+                        } else if j == 0 {
+                            Cell::F(0.5)
+                        } else if r == 0 && j == 4 {
+                            Cell::I(0)
+                        } else {
+                            Cell::I(((r + j) as u16) % 3)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        b.valid(
+            "v-sparse-dense-zero-sum",
+            "a sparse segment whose dropped value (row 1) follows -0.0 + +0.0 = +0.0 in row 0: dense needs no extra entry (validator info)",
+            &["R-SEG-3", "R-SEG-11", "R-DEC-1"],
+            &Clip { head, skel: None, segs: vec![Seg::new(1, 1, None, vec![0.0, 0.5, 0.25], cells)] },
+        );
         let head = Head::new(0, 1, 9, 6, (0..6).collect(), 1, 8, p);
         b.valid(
             "v-sparse-dense-table-full",
