@@ -409,6 +409,14 @@ fn recovery_resumes_at_the_next_anchor() {
                 recovers(&join(&again, Some(i)), &clean, m, vec![], &format!("{what}, damaged then resent"));
                 resent += 1;
             }
+            // A copy that says first_frame 0 after the damage is not a resume point
+            // (and must not underflow a boundary test).
+            let mut zero = parts.clone();
+            let mut copy = parts[i].clone();
+            copy.1[..4].copy_from_slice(&0u32.to_le_bytes());
+            copy.1[7] |= 1;
+            zero.insert(i + 1, copy);
+            recovers(&join(&zero, Some(i)), &clean, m, vec![first..resume], &format!("{what}, damaged, then a copy at first_frame 0"));
             // A stale copy of an earlier anchored segment after the damage is not a
             // resume point (its first_frame is before the loss): skipped.
             if let Some(&(j, _, true)) = k.checked_sub(1).map(|p| &segs[p]) {
