@@ -172,10 +172,11 @@ impl Job {
     /// encoder masked the initial pose (spec 4, R-HEAD-15), which a 1.0 or 1.1
     /// decoder rejects.
     fn format_of(&self, e: &Encoded) -> &'static str {
-        match (self.predictive.is_some(), e.file.header.pose_masked) {
-            (true, true) => "SIB 1.2 (predictive segments, masked initial pose; needs a SIB 1.2 decoder)",
-            (false, true) => "SIB 1.2 (the paper's index tables and sparsing, masked initial pose; needs a SIB 1.2 decoder)",
-            _ => self.format_name(),
+        // Only the predictive encoder masks (the v1.0 one keeps SIB 1.0).
+        if e.file.header.pose_masked {
+            "SIB 1.2 (predictive segments, masked initial pose; needs a SIB 1.2 decoder)"
+        } else {
+            self.format_name()
         }
     }
 }

@@ -318,6 +318,18 @@ fn every_limit_is_applied_at_its_field_and_equality_passes() {
     assert!(checked.iter().all(|&c| c >= 5), "limits exercised on too few vectors: {checked:?}");
 }
 
+/// Every valid vector: its entry, bytes, expected output (bits), `n` and `M`.
+fn valid_vectors() -> impl Iterator<Item = (sibap::conformance::Entry, Vec<u8>, Vec<u32>, u32, usize)> {
+    manifest().vectors.into_iter().filter_map(|e| {
+        let ExpectEntry::Decode { output, .. } = &e.expect else { return None };
+        let bytes = read(&e.file);
+        let clean = expected_bits(&read(output));
+        let h = sibap::read_header(&bytes, &Limits::default()).unwrap();
+        let (n, m) = (h.frame_count, h.source_dofs as usize);
+        Some((e, bytes, clean, n, m))
+    })
+}
+
 /// A file's chunks as `(type, payload)`, and a file from them (each CRC computed;
 /// `bad_crc` names a chunk whose CRC is flipped).
 fn split(bytes: &[u8]) -> Vec<([u8; 4], Vec<u8>)> {
@@ -381,12 +393,7 @@ fn recovers(damaged: &[u8], clean: &[u32], m: usize, lost: Vec<std::ops::Range<u
 #[test]
 fn recovery_resumes_at_the_next_anchor() {
     let (mut damaged, mut resent) = (0, 0);
-    for e in manifest().vectors {
-        let ExpectEntry::Decode { output, .. } = &e.expect else { continue };
-        let bytes = read(&e.file);
-        let clean = expected_bits(&read(output));
-        let h = sibap::read_header(&bytes, &Limits::default()).unwrap();
-        let (n, m) = (h.frame_count, h.source_dofs as usize);
+    for (e, bytes, clean, n, m) in valid_vectors() {
         let parts = split(&bytes);
         assert!(join(&parts, None) == bytes, "{}: the chunks rejoin to the file", e.name);
         let segs: Vec<(usize, u32, bool)> = parts
@@ -437,12 +444,7 @@ fn recovery_resumes_at_the_next_anchor() {
 #[test]
 fn salvage_keeps_the_complete_segments_of_a_cut_file() {
     let mut cuts = 0;
-    for e in manifest().vectors {
-        let ExpectEntry::Decode { output, .. } = &e.expect else { continue };
-        let bytes = read(&e.file);
-        let clean = expected_bits(&read(output));
-        let h = sibap::read_header(&bytes, &Limits::default()).unwrap();
-        let (n, m) = (h.frame_count, h.source_dofs as usize);
+    for (e, bytes, clean, n, m) in valid_vectors() {
         let list = chunks(&bytes);
         // After chunk k: the frames decoded so far are 1 + the rows of the SEGMs up to k.
         let mut done = 1u32;
