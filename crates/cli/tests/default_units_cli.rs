@@ -88,6 +88,7 @@ fn predictive_format(f: &serde_json::Value) -> bool {
 }
 
 #[test]
+#[cfg_attr(corpus_missing, ignore = "needs the CMU corpus at ../shared/corpus")]
 fn the_default_encode_is_predictive_and_meets_its_bound() {
     // The demo needs no corpus: its report says what was written.
     let v = ok_json(&["demo", "--json"]);
@@ -204,6 +205,7 @@ fn the_point_set_is_the_joints_with_distinct_positions() {
 }
 
 #[test]
+#[cfg_attr(corpus_missing, ignore = "needs the CMU corpus at ../shared/corpus")]
 fn a_cmu_style_bvh_scale_is_inferred_and_flagged() {
     let c = corpus();
     let dir = temp();
@@ -295,6 +297,7 @@ fn outputs_are_checked_before_anything_is_written() {
 /// third-party encoder's) checked against a CMU-style BVH is measured in cm, with the
 /// scale flagged as inferred.
 #[test]
+#[cfg_attr(corpus_missing, ignore = "needs the CMU corpus at ../shared/corpus")]
 fn check_infers_a_cmu_style_bvh_scale() {
     let c = corpus();
     let dir = temp();
