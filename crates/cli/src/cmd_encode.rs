@@ -223,6 +223,7 @@ impl CodecArgs {
                 anchor_every: self.anchor_every,
                 memory_budget_bytes: self.memory_budget,
                 portability: self.portability(),
+                step_weights: codec::predictive::StepWeights::ForGoal,
             };
             return Ok(Job { v1: self.v1_options()?, predictive: Some(p) });
         }

@@ -264,15 +264,21 @@ fn bap_files_round_trip_through_the_mpeg4_profile() {
         let out = dir.join(format!("{stem}.bap"));
         ok(args!["decode", &sib, "-o", &out]);
         let back = motion::load(&out, None, None).unwrap();
-        // A BAP that is 0 in every frame is indistinguishable from one never sent:
-        // it may be left out; the rest must be the original's columns.
+        // A BAP that decodes to 0 in every frame is indistinguishable from one never
+        // sent: the writer may leave it out (the encoder leaves a DOF uncoded when it
+        // moves less than its step, so it decodes to its initial value, often 0); then
+        // the original stays within the bound of 0. The rest must be the original's columns.
         let ids = original.bap_ids.clone().unwrap();
         let back_ids = back.bap_ids.clone().unwrap();
         let m = original.dof_count();
+        let big_m = d.header.source_dofs as usize;
+        let max_bound = report["max_error"].as_f64().unwrap();
         let kept: Vec<usize> = (0..m).filter(|&c| back_ids.contains(&ids[c])).collect();
-        for (c, id) in ids.iter().enumerate() {
+        for (c, &id) in ids.iter().enumerate() {
             if !kept.contains(&c) {
-                assert!((0..original.frame_count()).all(|i| original.values[i * m + c] == 0.0), "{stem}: BAP {id} lost");
+                let k = id as usize - 1;
+                assert!((0..original.frame_count()).all(|i| d.frames[i * big_m + k] == 0.0), "{stem}: BAP {id} left out but not 0");
+                assert!((0..original.frame_count()).all(|i| f64::from(original.values[i * m + c]).abs() <= max_bound), "{stem}: BAP {id} lost");
             }
         }
         let original = Motion {

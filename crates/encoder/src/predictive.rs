@@ -6,10 +6,14 @@
 //! with a uniform step, and entropy-codes the residuals with one of the spec's 240
 //! static models per column and segment. Three choices make it small:
 //!
-//! - **lever-weighted steps**: column `j` gets step `g / s_j`, `s_j` being how far a
-//!   unit of the DOF moves the joints ([`super::prep::Prepared::sensitivity`]), so
-//!   every DOF contributes about the same joint-position error; one global `g` is
-//!   searched (bisection on its logarithm) for the error goal;
+//! - **weighted steps**: column `j` gets step `g / w_j`, `w_j` being how far a unit
+//!   of the DOF moves the joints the goal measures: under a DEF bound the
+//!   root-sum-square over the measured joints ([`StepWeights::Def`]), so every DOF
+//!   contributes about the same squared joint-position error (weighting by the
+//!   largest lever arm alone, as the first SIB 1.1 encoder did, gave files 1.25x
+//!   larger at the same DEF: docs/results.md); under a max-error bound the largest
+//!   lever arm ([`StepWeights::LeverArm`]). One global `g` is searched (bisection on
+//!   its logarithm) for the goal;
 //! - **closed loop**: residuals are taken against the reconstruction, bit for bit the
 //!   decoder's binary32 arithmetic, so errors never accumulate;
 //! - **per column and segment**, the predictor (previous value, half slope, slope)
@@ -55,6 +59,8 @@ pub struct PredictiveOptions {
     pub memory_budget_bytes: u64,
     /// Whether the file may go past the default decoder limits (spec 8, [ENC-2]).
     pub portability: Portability,
+    /// How the global step is shared out among the columns.
+    pub step_weights: StepWeights,
 }
 
 impl Default for PredictiveOptions {
@@ -66,6 +72,7 @@ impl Default for PredictiveOptions {
             anchor_every: None,
             memory_budget_bytes: super::DEFAULT_MEMORY_BUDGET,
             portability: Portability::DefaultLimits,
+            step_weights: StepWeights::ForGoal,
         }
     }
 }
@@ -209,8 +216,65 @@ fn code_all(prep: &Prepared, motion: &Motion, steps: &[u8], nd: usize) -> Coding
     Coding { segments, decoded_motion }
 }
 
-fn steps_for(prep: &Prepared, g: f64) -> Vec<u8> {
-    prep.sensitivity.iter().map(|&s| code_of_step(g / s.max(1e-3))).collect()
+fn steps_for(weights: &[f64], g: f64) -> Vec<u8> {
+    weights.iter().map(|&s| code_of_step(g / s.max(1e-3))).collect()
+}
+
+/// Most frames [`step_weights`] poses per DOF (evenly spaced over the clip): the
+/// weights are averages over poses, and 32 poses of a clip pin them to a few percent.
+const WEIGHT_FRAMES: usize = 32;
+/// Most poses (coded DOFs x sampled frames, each one forward-kinematics pass over
+/// the skeleton) [`step_weights`] spends on DEF weights, scaled by the skeleton's
+/// points; past it the lever-arm sensitivities are used, so that preparing a huge
+/// skeleton stays linear in its size.
+const WEIGHT_WORK: u64 = 1 << 26;
+
+/// How each coded column's step is scaled: the step of column `j` is `g / w_j`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub enum StepWeights {
+    /// The weights that suit the goal: [`StepWeights::Def`] for a DEF bound (DEF sums
+    /// the error of every joint), [`StepWeights::LeverArm`] for a max-error bound (it
+    /// bounds the worst joint, and the lever arm bounds how far a DOF can move it).
+    /// With the default max-error bound of `sibap encode` (0.25 cm), DEF weights made
+    /// the AMC corpus 5 % larger; with DEF bounds they make it 1.25x smaller.
+    #[default]
+    ForGoal,
+    /// `w_j` = the DOF's first-order DEF weight
+    /// ([`sibap_motion::kinematics::dof_def_weights`]): the root-sum-square over the
+    /// measured joints of how far a unit of the DOF moves each. Lever-arm weights
+    /// when the skeleton is too large to weigh (or in angle space, where every
+    /// weight is 1).
+    Def,
+    /// `w_j` = the DOF's largest lever arm ([`Prepared::sensitivity`]), the
+    /// allocation of SIB 1.1's first encoder for every goal: it ignores how many
+    /// joints a DOF moves, so under a DEF bound it gives a wrist the precision of a
+    /// hip (`examples/predictive_ratio.rs --weights lever` measures the difference).
+    LeverArm,
+}
+
+/// The per-column weights `w_j` of `which` (one per coded column, finite, > 0 where
+/// the DOF moves a measured point).
+fn step_weights(motion: &Motion, prep: &Prepared, which: StepWeights, goal: Goal) -> Vec<f64> {
+    let lever = || prep.sensitivity.clone();
+    let which = match (which, goal) {
+        (StepWeights::ForGoal, Goal::MaxDefCm(_)) => StepWeights::Def,
+        (StepWeights::ForGoal, _) => StepWeights::LeverArm,
+        (w, _) => w,
+    };
+    if which == StepWeights::LeverArm {
+        return lever();
+    }
+    let points = super::measured_points(motion) as u64;
+    let n = prep.n;
+    let frames: Vec<usize> = if n <= WEIGHT_FRAMES { (0..n).collect() } else { (0..WEIGHT_FRAMES).map(|i| i * (n - 1) / (WEIGHT_FRAMES - 1)).collect() };
+    let work = (prep.m() as u64).saturating_mul(frames.len() as u64).saturating_mul(points.max(1));
+    if work > WEIGHT_WORK {
+        return lever();
+    }
+    match sibap_motion::kinematics::dof_def_weights(motion, &prep.coded, &frames) {
+        Some(w) if w.iter().all(|v| v.is_finite()) => w,
+        _ => lever(),
+    }
 }
 
 /// The goal's value in the report's units: DEF or max error, in cm when the scale is known.
@@ -242,6 +306,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     let prep = Prepared::new(motion, Variant::Improved)?;
     let reference = Reference::new(motion).map_err(|e| EncodeError::Input(format!("{e}; the motion's skeleton cannot be posed")))?;
     let nd = (opts.segment_frames as usize).min(prep.n.saturating_sub(1).max(1));
+    let weights = step_weights(motion, &prep, opts.step_weights, goal);
 
     // The largest global step that meets the goal: bisection on log2(g). Steps are
     // quantized in ratios of 2^(1/8), but each column's code changes at its own g, so
@@ -250,7 +315,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         Some(g) => g,
         None => {
             let meets = |lg: f64| {
-                let c = code_all(&prep, motion, &steps_for(&prep, lg.exp2()), nd);
+                let c = code_all(&prep, motion, &steps_for(&weights, lg.exp2()), nd);
                 goal_value(goal, &reference.measure(&c.decoded_motion)) <= bound
             };
             // Coarse scan down from the largest step, then bisection. (Not bisection
@@ -276,12 +341,21 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
             lo.exp2()
         }
     };
-    let steps = steps_for(&prep, g);
+    let steps = steps_for(&weights, g);
     let coding = code_all(&prep, motion, &steps, nd);
     let report = reference.measure(&coding.decoded_motion);
     // Memory: the reference (up to 16 bytes per value) is done with.
     drop(reference);
 
+    // A column whose residuals are all 0 in every segment never leaves its initial
+    // value (each segment starts with P2 = P1, so every predictor then predicts P1,
+    // and `P1 + 0 * step` is P1): it decodes exactly as an uncoded DOF, which costs no
+    // `column_order` entry and no column parameters. Such columns are left out of the
+    // file; the frames are the same bit for bit. Except from -0.0: `-0.0 + 0.0` is
+    // +0.0, so the coded column outputs +0.0 where an uncoded one keeps -0.0.
+    let kept: Vec<bool> =
+        (0..prep.m()).map(|j| prep.cols[j][0].to_bits() == (-0.0f32).to_bits() || coding.segments.iter().any(|(_, cols)| cols[j].coding.model != 0)).collect();
+    let column_order: Vec<u16> = prep.column_order.iter().zip(&kept).filter(|(_, &k)| k).map(|(&c, _)| c).collect();
     // Masked initial pose (SIB 1.2) when it is smaller; version 1.2 then covers mode 2.
     let header = super::mask_pose_when_it_pays(FileHeader {
         version_minor: VERSION_MINOR_PREDICTIVE,
@@ -293,7 +367,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         source_dofs: prep.source_dofs as u16,
         fdf: 0,
         segment_frames: nd as u16,
-        column_order: prep.column_order.clone(),
+        column_order,
         initial_pose: prep.initial_pose.clone(),
     });
     // Memory: each segment's columns are consumed as its file segment is built, so
@@ -302,16 +376,19 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     let mut last: Vec<f32> = prep.cols.iter().map(|c| c[0]).collect();
     let mut segments = Vec::with_capacity(coded_segments.len());
     let mut zeros = 0usize;
-    for (s, (rows, cols)) in coded_segments.into_iter().enumerate() {
+    for (s, (rows, all_cols)) in coded_segments.into_iter().enumerate() {
         // The anchor is the pose before this segment's first row.
-        let anchor = super::assemble::anchored(opts.anchor_every, s).then(|| last.clone());
+        let anchor = super::assemble::anchored(opts.anchor_every, s).then(|| last.iter().zip(&kept).filter(|(_, &k)| k).map(|(&v, _)| v).collect());
+        for (j, col) in all_cols.iter().enumerate() {
+            zeros += col.residuals.iter().filter(|&&q| q == 0).count();
+            last[j] = *col.recon.last().expect("rows");
+        }
+        let cols: Vec<CodedColumn> = all_cols.into_iter().zip(&kept).filter(|(_, &k)| k).map(|(c, _)| c).collect();
         let mut residuals = vec![0i32; rows * cols.len()];
         for (j, col) in cols.iter().enumerate() {
             for (r, &q) in col.residuals.iter().enumerate() {
                 residuals[r * cols.len() + j] = q;
             }
-            zeros += col.residuals.iter().filter(|&&q| q == 0).count();
-            last[j] = *col.recon.last().expect("rows");
         }
         segments.push(Segment {
             first_frame: (1 + s * nd) as u32,

@@ -8,7 +8,7 @@ use sibap::format::{self, CodingMode, FileHeader, Profile};
 use sibap::predictive::{decode_residuals, encode_residuals, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
 use sibap::FrameRate;
 use sibap::{decode, DecoderOptions, ErrorCode, Event, Segment, SegmentBody, SibFile, StreamDecoder};
-use sibap_encoder::predictive::{encode_predictive, PredictiveOptions, DEFAULT_DEF_CM};
+use sibap_encoder::predictive::{encode_predictive, PredictiveOptions, StepWeights, DEFAULT_DEF_CM};
 use sibap_encoder::{encode, EncodeOptions, Goal};
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -160,6 +160,107 @@ fn tighter_bounds_give_larger_files_and_are_met() {
         last = out.bytes.len();
         check_encoded(&out);
     }
+}
+
+/// DEF-weighted steps (the default) against the largest-lever-arm steps of the first
+/// SIB 1.1 encoder: both meet the same DEF bound and decode everywhere; on the demo
+/// walk the DEF-weighted file is at least 10 % smaller, and each column's step follows
+/// its weight (`step_j * w_j` equal to within the 2^(1/8) step-code grid).
+#[test]
+fn def_weighted_steps_are_smaller_at_the_same_bound() {
+    let motion = sibap_motion::demo::walk_frames(400);
+    let goal = Some(Goal::MaxDefCm(DEFAULT_DEF_CM));
+    let def = encode_predictive(&motion, &PredictiveOptions { goal, ..Default::default() }).unwrap();
+    let lever = encode_predictive(&motion, &PredictiveOptions { goal, step_weights: StepWeights::LeverArm, ..Default::default() }).unwrap();
+    for out in [&def, &lever] {
+        assert!(out.report.def_cm.unwrap() <= DEFAULT_DEF_CM);
+        check_encoded(out);
+    }
+    let ratio = def.bytes.len() as f64 / lever.bytes.len() as f64;
+    assert!(ratio < 0.90, "DEF-weighted {} bytes, lever-weighted {} bytes: ratio {ratio:.3}", def.bytes.len(), lever.bytes.len());
+
+    // The steps of the first segment: step_j = step(code_j) within 2^(1/16) of g / w_j.
+    // Generic profile: source DOF k is motion column k.
+    let order: Vec<usize> = def.file.header.column_order.iter().map(|&k| k as usize).collect();
+    let SegmentBody::Predictive { columns, .. } = &def.file.segments[0].body else { panic!("predictive") };
+    let g = def.params.global_step.unwrap();
+    let frames: Vec<usize> = (0..32).map(|i| i * 399 / 31).collect();
+    let w = sibap_motion::kinematics::dof_def_weights(&motion, &order, &frames).expect("the demo walk has a skeleton to weigh");
+    for (j, col) in columns.iter().enumerate() {
+        if w[j] < 1e-3 {
+            continue;
+        }
+        let ratio = sibap::predictive::step_of_code(col.step_code) as f64 * w[j] / g;
+        assert!((ratio.log2()).abs() <= 1.0 / 16.0 + 1e-9, "column {j}: step x weight / g = {ratio}");
+    }
+}
+
+/// Under a max-error bound the default weights are the lever arms (the worst joint
+/// is what the bound measures): the same bytes as asking for them.
+#[test]
+fn max_error_goals_weigh_steps_by_lever_arm() {
+    let motion = sibap_motion::demo::walk_frames(200);
+    let goal = Some(Goal::MaxErrorCm(0.5));
+    let auto = encode_predictive(&motion, &PredictiveOptions { goal, ..Default::default() }).unwrap();
+    let lever = encode_predictive(&motion, &PredictiveOptions { goal, step_weights: StepWeights::LeverArm, ..Default::default() }).unwrap();
+    let def = encode_predictive(&motion, &PredictiveOptions { goal, step_weights: StepWeights::Def, ..Default::default() }).unwrap();
+    assert_eq!(auto.bytes, lever.bytes);
+    assert_ne!(auto.bytes, def.bytes, "the two weightings give different files");
+    assert!(def.report.max_error_cm.unwrap() <= 0.5);
+}
+
+/// A column whose residuals would all be 0 (a DOF moving far less than its step) is
+/// left out of `column_order`: it decodes as an uncoded DOF, at its initial value,
+/// which is what the all-zero column decoded to. Frames are the encoder's; the file
+/// is smaller by the column's `column_order` entry and parameters.
+#[test]
+fn all_zero_columns_are_left_uncoded() {
+    let mut motion = sibap_motion::demo::walk_frames(120);
+    let md = motion.dof_count();
+    // Column 5 wobbles by 1e-4 (above the static threshold, far below any step).
+    let x0 = motion.values[5];
+    for i in 0..motion.frame_count() {
+        motion.values[i * md + 5] = x0 + if i % 2 == 1 { 1e-4 } else { 0.0 };
+    }
+    // Column 6 does the same from -0.0: coded, its all-zero residuals give +0.0 after
+    // the first frame (`-0.0 + 0.0`), which an uncoded DOF (-0.0 throughout) would not.
+    for i in 0..motion.frame_count() {
+        motion.values[i * md + 6] = if i == 0 {
+            -0.0
+        } else if i % 2 == 1 {
+            1e-4
+        } else {
+            0.0
+        };
+    }
+    let out = encode_predictive(&motion, &PredictiveOptions { goal: Some(Goal::MaxDefCm(2.0)), ..Default::default() }).unwrap();
+    check_encoded(&out);
+    assert_eq!(out.bytes.len(), size_from_layout(&out.file));
+    let h = &out.file.header;
+    assert!(!h.column_order.contains(&5), "the wobbling column is not coded: {:?}", h.column_order);
+    assert!(h.column_order.contains(&6), "the column from -0.0 stays coded");
+    // Its decoded value is its initial value in every frame.
+    let big_m = h.source_dofs as usize;
+    assert!((0..out.file.header.frame_count as usize).all(|i| out.decoded[i * big_m + 5] == x0));
+    // Every coded column but the one from -0.0 has a nonzero model in some segment.
+    for j in (0..h.coded_dofs()).filter(|&j| h.column_order[j] != 6) {
+        assert!(
+            out.file.segments.iter().any(|s| matches!(&s.body, SegmentBody::Predictive { columns, .. } if columns[j].model != 0)),
+            "column {j} is all zeros"
+        );
+    }
+}
+
+/// Without a skeleton (angle space, BAP) every DOF weighs the same under both rules,
+/// so the files are the same bytes.
+#[test]
+fn step_weights_do_not_change_angle_space_files() {
+    let mut motion = sibap_motion::demo::walk_frames(120);
+    motion.skeleton = None;
+    let goal = Some(Goal::MaxDefCm(1.0));
+    let def = encode_predictive(&motion, &PredictiveOptions { goal, ..Default::default() }).unwrap();
+    let lever = encode_predictive(&motion, &PredictiveOptions { goal, step_weights: StepWeights::LeverArm, ..Default::default() }).unwrap();
+    assert_eq!(def.bytes, lever.bytes);
 }
 
 #[test]

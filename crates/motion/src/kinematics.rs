@@ -442,6 +442,60 @@ pub fn dof_levels(motion: &Motion) -> Vec<u8> {
     vec![1; m]
 }
 
+/// First-order DEF weight of DOF columns: for each column `c` of `columns`,
+///
+/// ```text
+/// w_c = sqrt( sum over measured points p of  mean over frames f of |d p_f / d x_c|^2 )
+/// ```
+///
+/// in file length units per DOF unit. The points are the ones error measures use
+/// ([`Fk::distinct_joint_points`]); the frames are `frames` (indices into `motion`).
+/// A small error `e_c` in one column alone adds about `e_c * sum_p |d p / d x_c|` to
+/// DEF; errors of many columns add in quadrature at each point, so for independent
+/// errors equal `w_c * e_c` for every column is the allocation that minimises the
+/// squared point error for a given rate (the classic result for uniform quantizers).
+/// Unlike [`dof_sensitivities`] (the largest lever arm, a worst-case bound), it counts
+/// *how many* points a DOF moves: a hip rotation moves 30 points, a wrist rotation 3.
+///
+/// The derivatives are finite differences through [`Fk::compute`], the same forward
+/// kinematics the metrics use, so every convention (Acclaim axes, BVH channel orders)
+/// is covered without a second model. Work: `columns x frames` poses.
+///
+/// `None` without a skeleton (angle space: every weight would be 1) or when the
+/// skeleton cannot be posed.
+pub fn dof_def_weights(motion: &Motion, columns: &[usize], frames: &[usize]) -> Option<Vec<f64>> {
+    let skel = motion.skeleton.as_ref()?;
+    let fk = Fk::new(skel).ok()?;
+    let md = motion.dof_count();
+    if md < fk.dof_count() || columns.iter().any(|&c| c >= md) || frames.iter().any(|&f| f >= motion.frame_count()) {
+        return None;
+    }
+    let points = fk.distinct_joint_points();
+    let mut sum_sq = vec![0f64; columns.len()];
+    let (mut base, mut moved) = (fk.new_pose(), fk.new_pose());
+    let mut row = vec![0f32; md];
+    for &f in frames {
+        row.copy_from_slice(&motion.values[f * md..(f + 1) * md]);
+        fk.compute(&row, &mut base);
+        for (j, &c) in columns.iter().enumerate() {
+            let x = row[c];
+            // A step well above the value's rounding (2^-12 relative: ~2^11 ulps), small
+            // enough that a rotation is linear over it; its exact size is taken back
+            // from the binary32 values.
+            row[c] = x + (x.abs() * (1.0 / 4096.0)).max(1e-2);
+            let h = f64::from(row[c]) - f64::from(x);
+            fk.compute(&row, &mut moved);
+            row[c] = x;
+            if h <= 0.0 || !h.is_finite() {
+                continue;
+            }
+            sum_sq[j] += points.iter().map(|&p| (distance(&base.positions()[p], &moved.positions()[p]) / h).powi(2)).sum::<f64>();
+        }
+    }
+    let frames = frames.len().max(1) as f64;
+    Some(sum_sq.into_iter().map(|s| (s / frames).sqrt()).collect())
+}
+
 /// How far one unit of each DOF column of `motion` moves the joints below it, in
 /// file length units: a rotation's lever arm ([`dof_lever_arms`]) times pi/180 when the
 /// skeleton is in degrees, 1 for a translation, 1 for every column without a skeleton
@@ -561,5 +615,65 @@ mod tests {
         let c = acclaim_axis_matrix([90.0, 0.0, 90.0], EulerOrder::XYZ);
         let expect = mul(&rotation(2, std::f64::consts::FRAC_PI_2), &rotation(0, std::f64::consts::FRAC_PI_2));
         assert!(max_abs_diff(&c, &expect) < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod def_weight_tests {
+    use super::*;
+
+    /// Root at the origin with six channels, `A` 10 units along x, `B` 5 units above
+    /// `A`, and an End Site above `B` (not measured): every weight by hand, at the rest
+    /// pose and at a rotated one.
+    const CHAIN: &str = "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT A\n {\n  OFFSET 10 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  JOINT B\n  {\n   OFFSET 0 5 0\n   CHANNELS 3 Zrotation Xrotation Yrotation\n   End Site\n   {\n    OFFSET 0 3 0\n   }\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0083333\n0 0 0 0 0 0 0 0 0 0 0 0\n0 0 0 90 0 0 0 0 0 0 0 0\n";
+
+    #[test]
+    fn def_weights_match_the_hand_computed_jacobian() {
+        let motion = crate::bvh::parse(CHAIN, "chain.bvh").unwrap();
+        let deg = std::f64::consts::PI / 180.0;
+        let cols: Vec<usize> = (0..12).collect();
+        // Expected w_c^2: squared distances of the measured points a DOF moves from the
+        // DOF's world axis through its pivot, summed; a translation moves Hips, A and B
+        // by one unit each. Rest pose: Hips (0, 0, 0), A (10, 0, 0), B (10, 5, 0);
+        // root Z: A 10, B sqrt(125); root X: B 5; root Y: A 10, B 10; A's Z and X: B
+        // (0, 5, 0) from A, 5 each; A's Y: 0; B's rotations move the End Site only.
+        let rest: [f64; 12] = [3.0, 3.0, 3.0, 225.0 * deg * deg, 25.0 * deg * deg, 200.0 * deg * deg, 25.0 * deg * deg, 25.0 * deg * deg, 0.0, 0.0, 0.0, 0.0];
+        let w = dof_def_weights(&motion, &cols, &[0]).unwrap();
+        for (c, (&got, &want)) in w.iter().zip(&rest).enumerate() {
+            assert!((got * got - want).abs() <= 1e-4 * want.max(1e-6), "column {c}: {got}^2 vs {want}");
+        }
+        // Turned 90 degrees about z at the root: A at (0, 10, 0), B at (-5, 10, 0). In
+        // ZXY order the root's X axis is now world y (B 5 from it) and its Y axis world
+        // -x (A and B 10 from it); A's X axis is world y, its Y axis world -x, and B is
+        // (-5, 0, 0) from A. The Jacobian moved, the weights are the same.
+        let turned = rest;
+        let w1 = dof_def_weights(&motion, &cols, &[1]).unwrap();
+        for (c, (&got, &want)) in w1.iter().zip(&turned).enumerate() {
+            assert!((got * got - want).abs() <= 1e-4 * want.max(1e-6), "turned, column {c}: {got}^2 vs {want}");
+        }
+        // Both frames: the mean of the squares.
+        let both = dof_def_weights(&motion, &cols, &[0, 1]).unwrap();
+        for c in 0..12 {
+            let want = 0.5 * (rest[c] + turned[c]);
+            assert!((both[c] * both[c] - want).abs() <= 1e-4 * want.max(1e-6), "mean, column {c}");
+        }
+        // Against the largest lever arm: the root's Z rotation moves two measured points
+        // (A by 10, B by sqrt(125)), A's one (B by 5): 3x the weight, where the lever
+        // arms (chains of 18 and 8 units to the End Site) say 2.25x; B's rotations move
+        // only the unmeasured End Site, and weigh nothing.
+        let lever = dof_sensitivities(&motion);
+        assert!((w[3] / w[6] - 3.0).abs() < 1e-4, "{}", w[3] / w[6]);
+        assert!((lever[3] / lever[6] - 2.25).abs() < 1e-6, "{}", lever[3] / lever[6]);
+        assert!(w[9] == 0.0 && lever[9] > 0.0);
+    }
+
+    #[test]
+    fn def_weights_need_a_skeleton_and_valid_indices() {
+        let motion = crate::bvh::parse(CHAIN, "chain.bvh").unwrap();
+        assert!(dof_def_weights(&motion, &[12], &[0]).is_none());
+        assert!(dof_def_weights(&motion, &[0], &[2]).is_none());
+        let mut angles = motion.clone();
+        angles.skeleton = None;
+        assert!(dof_def_weights(&angles, &[0], &[0]).is_none());
     }
 }
