@@ -101,8 +101,8 @@ pub struct CodecArgs {
     /// reference the default search is checked against, within 1 % of eq. 10).
     #[arg(long)]
     pub exhaustive: bool,
-    /// SIB 1.1 predictive segments (mode 2: lever-weighted uniform quantization,
-    /// static models, rANS), the default: much smaller at the same error, read by 1.1
+    /// SIB 1.1 predictive segments (mode 2: weighted uniform quantization, static
+    /// models, rANS), the default: much smaller at the same error, read by 1.1
     /// decoders only. Goal: --max-error-cm (default 0.25) or --max-def-cm; --nd sets
     /// the segment length (default 480).
     #[arg(long, conflicts_with_all = ["max_ratio", "fdf", "k", "paper", "open_loop", "exhaustive", "rqt", "bits", "v1"])]

@@ -27,7 +27,7 @@
 //!    search), with `SearchMode::Exact` over all of them (equal to it).
 //!
 //! [`predictive`] is the encoder of SIB 1.1's predictive segments (mode 2, spec 5.3):
-//! lever-weighted uniform closed-loop quantization with per-column prediction and
+//! weighted uniform closed-loop quantization with per-column prediction and
 //! static-model rANS, ~2.5x smaller than the v1.0 modes at the same error.
 
 mod assemble;
@@ -232,7 +232,8 @@ pub struct Params {
     pub segment_frames: u16,
     pub bits: u8,
     pub k: f64,
-    /// Predictive mode (SIB 1.1): the global step `g` of the lever-weighted steps.
+    /// Predictive mode (SIB 1.1): the global step `g` of the weighted steps
+    /// ([`predictive::StepWeights`]).
     pub global_step: Option<f64>,
 }
 
