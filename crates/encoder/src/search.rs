@@ -618,6 +618,9 @@ pub const REFINE_SEEDS: usize = 3;
 pub const K_SEEDS: usize = 2;
 /// Ratio of the ladder that picks the `K` values.
 pub const K_RATIO: f64 = 2.0;
+/// Error bounds with several `K`: bisection rounds on `log K` between the best
+/// feasible ladder value and the next one up (3 rounds: to within `2^(1/8)`).
+pub const K_REFINE_ROUNDS: usize = 3;
 /// New segment lengths per side of a seed in each refinement round.
 const REFINE_PER_SIDE: usize = 2;
 /// Figure of merit: coded values (`n * m` per lane, summed over the lanes) the search
@@ -893,9 +896,48 @@ fn coarse_to_fine(s: &Searcher, kcs: &[KContext], space: &SearchSpace, goal: &Go
             seeds.dedup();
         }
     }
-    let measured_groups: usize = groups.iter().flatten().map(|g| g.measured).sum();
+    // Error bounds: K between the ladder's values. The ladder has ratio 2, and a
+    // larger K sparses more (a smaller file, a larger error), so the best file is
+    // usually at a K between the best feasible ladder value and the next one up,
+    // where the error reaches the bound (CMU 49_18 at DEF <= 5 cm: the ladder's best
+    // is K = 0.081, DEF 2.55 cm; K = 0.161 meets the bound only at n_d = 1081, which
+    // no ladder tries). Bisection on log K between the two, each midpoint searched
+    // at the segment lengths of the best groups found so far.
+    let mut extra: Vec<(f64, KContext)> = Vec::new();
+    let mut extra_groups: Vec<GroupBest> = Vec::new();
+    if nk > 1 && !matches!(goal, Goal::MinMerit { .. }) {
+        let mut feasible: Vec<(f64, usize, usize)> =
+            (0..nk).flat_map(|k| (0..len).map(move |p| (k, p))).filter_map(|(k, p)| value(&groups, k, p).filter(|v| v.is_finite()).map(|v| (v, k, p))).collect();
+        feasible.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        if let Some(&(best_value, kb, _)) = feasible.first() {
+            let mut positions: Vec<usize> = feasible.iter().take(REFINE_SEEDS).map(|x| x.2).collect();
+            positions.sort_unstable();
+            positions.dedup();
+            let (mut lo, mut best_value) = (space.ks[kb], best_value);
+            let mut hi = space.ks.iter().copied().filter(|&k| k > lo).fold(f64::INFINITY, f64::min);
+            for _ in 0..if hi.is_finite() { K_REFINE_ROUNDS } else { 0 } {
+                let km = if lo > 0.0 { (lo * hi).sqrt() } else { 0.5 * hi };
+                let mut kc = KContext::new(s.prep, s.settings, km);
+                kc.sweep = s.eval.float_state(s.prep, &kc.float);
+                let ki = nk + extra.len();
+                let found = par_map(&positions, |&p| best_of_group(s, &kc, ki, nds[p], &space.fdfs, goal, raw));
+                lanes += positions.len();
+                let here = found.iter().map(|g| g.value).fold(f64::INFINITY, f64::min);
+                if here < best_value {
+                    (best_value, lo) = (here, km);
+                } else {
+                    hi = km;
+                }
+                extra.push((km, kc));
+                extra_groups.extend(found);
+            }
+        }
+    }
+    let kc_of = |k: usize| if k < nk { &kcs[k] } else { &extra[k - nk].1 };
+    let k_of = |k: usize| if k < nk { space.ks[k] } else { extra[k - nk].0 };
+    let measured_groups: usize = groups.iter().flatten().chain(&extra_groups).map(|g| g.measured).sum();
     let mut measured = measured_groups;
-    let all: Vec<&GroupBest> = groups.iter().flatten().collect();
+    let all: Vec<&GroupBest> = groups.iter().flatten().chain(&extra_groups).collect();
     let fail = |all: &[&GroupBest]| -> EncodeError {
         match goal {
             Goal::MinMerit { max_ratio } => {
@@ -933,11 +975,11 @@ fn coarse_to_fine(s: &Searcher, kcs: &[KContext], space: &SearchSpace, goal: &Go
             lanes_needed.sort_unstable();
             lanes_needed.dedup();
             let results = par_map(&lanes_needed, |&(k, nd)| {
-                let il = kcs[k].index_lane(s.prep, s.settings, nd);
+                let il = kc_of(k).index_lane(s.prep, s.settings, nd);
                 cands
                     .iter()
                     .filter(|r| r.k == k && r.nd == nd && r.exact.is_none())
-                    .map(|r| (r.k, r.nd, r.f, measure(s, &kcs[k], &il, r.f)))
+                    .map(|r| (r.k, r.nd, r.f, measure(s, kc_of(k), &il, r.f)))
                     .collect::<Vec<_>>()
             });
             lanes += lanes_needed.len();
@@ -956,7 +998,7 @@ fn coarse_to_fine(s: &Searcher, kcs: &[KContext], space: &SearchSpace, goal: &Go
     };
     let (def, max_error) = chosen.exact.expect("the chosen candidate was measured");
     Ok(SearchOutcome {
-        k: space.ks[chosen.k],
+        k: k_of(chosen.k),
         fdf: chosen.f,
         segment_frames: chosen.nd,
         size: chosen.size,

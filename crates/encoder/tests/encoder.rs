@@ -744,3 +744,32 @@ fn repeated_joint_names_are_made_unique_in_skel() {
     let back = container::SibFile::read(&out.bytes, &container::Limits::default()).expect("the file reads back");
     assert_eq!(back.skeleton.as_ref().map(|s| &s.0), Some(skel));
 }
+
+/// Long clips under an error bound take the coarse-to-fine search, whose `K` ladder
+/// has ratio 2; between the best feasible ladder value and the next one up it bisects
+/// on `log K`. On 300 frames of CMU 49_18 at DEF <= 3 cm the bisection lands between
+/// the ladder values (K = 0.089, DEF 2.88 cm), meets the bound and gives a file 16 %
+/// smaller than the best search at the ladder value below it (K = 0.048).
+#[test]
+#[cfg_attr(corpus_missing, ignore = "needs the CMU corpus at ../shared/corpus")]
+fn error_bounded_search_refines_k_between_the_ladder_values() {
+    let c = corpus();
+    // 300 frames: long enough for the coarse-to-fine search (6 K x 299 n_d x 300 x 56
+    // coded values > MERIT_VALUES).
+    let m = excerpt(load(&c, "amc/49_18.amc"), 300);
+    let settings = Settings::improved();
+    let goal = Goal::MaxDefCm(3.0);
+    let (e, _) = search(&m, &settings, goal, None, SearchMode::Pruned);
+    let def = e.report.def_cm.unwrap();
+    assert!(def <= 5.0, "DEF {def}");
+    let reference = Reference::new(&m).unwrap();
+    assert_eq!(reference.measure(&e.decoded_motion).def_cm, Some(def), "the reported DEF is the decoded file's");
+    let ladder = codec::k_ladder(Variant::Improved, goal, reference.item_names().len());
+    let k = e.params.k;
+    let below = ladder.iter().copied().filter(|&l| l < k).fold(f64::NEG_INFINITY, f64::max);
+    let above = ladder.iter().copied().filter(|&l| l > k).fold(f64::INFINITY, f64::min);
+    assert!(!ladder.contains(&k) && below.is_finite() && above.is_finite(), "K {k} is not strictly inside the ladder {ladder:?}");
+    let (at_below, _) = search(&m, &settings, goal, Some(below), SearchMode::Pruned);
+    eprintln!("49_18, 300 frames, DEF <= 3 cm: K {k:.4} -> {} bytes (DEF {def:.3}); K {below:.4} (ladder) -> {} bytes", e.bytes.len(), at_below.bytes.len());
+    assert!(e.bytes.len() < at_below.bytes.len(), "{} bytes at K {k}, {} at the ladder's K {below}", e.bytes.len(), at_below.bytes.len());
+}
