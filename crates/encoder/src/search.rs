@@ -906,8 +906,10 @@ fn coarse_to_fine(s: &Searcher, kcs: &[KContext], space: &SearchSpace, goal: &Go
     let mut extra: Vec<(f64, KContext)> = Vec::new();
     let mut extra_groups: Vec<GroupBest> = Vec::new();
     if nk > 1 && !matches!(goal, Goal::MinMerit { .. }) {
-        let mut feasible: Vec<(f64, usize, usize)> =
-            (0..nk).flat_map(|k| (0..len).map(move |p| (k, p))).filter_map(|(k, p)| value(&groups, k, p).filter(|v| v.is_finite()).map(|v| (v, k, p))).collect();
+        let mut feasible: Vec<(f64, usize, usize)> = (0..nk)
+            .flat_map(|k| (0..len).map(move |p| (k, p)))
+            .filter_map(|(k, p)| value(&groups, k, p).filter(|v| v.is_finite()).map(|v| (v, k, p)))
+            .collect();
         feasible.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
         if let Some(&(best_value, kb, _)) = feasible.first() {
             let mut positions: Vec<usize> = feasible.iter().take(REFINE_SEEDS).map(|x| x.2).collect();
