@@ -472,9 +472,11 @@ pub fn estimated_peak_bytes(motion: &Motion, opts: &EncodeOptions) -> u64 {
     let reference = if stored { 24 * points * n } else { 4 * values };
     let mut total = values * (4 + 8 + 6 + 4 + 4) + 4 * source_dofs * n + reference;
     if opts.goal.is_some() {
+        // The K ladder of an error bound has 6 values; the coarse-to-fine search's
+        // bisection on log K holds up to 2 more contexts.
         let ks = match opts.k {
             Some(_) => 1,
-            None => 6,
+            None => 6 + 2,
         };
         // The lane cache holds index lanes (6 bytes per value each) up to its cap.
         let nds = if opts.segment_frames.is_some() { 1 } else { n.max(1) };

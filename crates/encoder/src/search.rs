@@ -903,8 +903,10 @@ fn coarse_to_fine(s: &Searcher, kcs: &[KContext], space: &SearchSpace, goal: &Go
     // is K = 0.081, DEF 2.55 cm; K = 0.161 meets the bound only at n_d = 1081, which
     // no ladder tries). Bisection on log K between the two, each midpoint searched
     // at the segment lengths of the best groups found so far.
-    let mut extra: Vec<(f64, KContext)> = Vec::new();
-    let mut extra_groups: Vec<GroupBest> = Vec::new();
+    // Memory: one midpoint's context at a time, and only the best one is kept (with
+    // its groups), so the search holds at most two contexts beyond the ladder's.
+    let mut refined: Option<(f64, KContext, Vec<GroupBest>)> = None;
+    let mut refine_measured = 0usize;
     if nk > 1 && !matches!(goal, Goal::MinMerit { .. }) {
         let mut feasible: Vec<(f64, usize, usize)> = (0..nk)
             .flat_map(|k| (0..len).map(move |p| (k, p)))
@@ -921,25 +923,26 @@ fn coarse_to_fine(s: &Searcher, kcs: &[KContext], space: &SearchSpace, goal: &Go
                 let km = if lo > 0.0 { (lo * hi).sqrt() } else { 0.5 * hi };
                 let mut kc = KContext::new(s.prep, s.settings, km);
                 kc.sweep = s.eval.float_state(s.prep, &kc.float);
-                let ki = nk + extra.len();
-                let found = par_map(&positions, |&p| best_of_group(s, &kc, ki, nds[p], &space.fdfs, goal, raw));
+                // Rows of the kept midpoint refer to it as K index `nk`.
+                let found = par_map(&positions, |&p| best_of_group(s, &kc, nk, nds[p], &space.fdfs, goal, raw));
                 lanes += positions.len();
+                refine_measured += found.iter().map(|g| g.measured).sum::<usize>();
                 let here = found.iter().map(|g| g.value).fold(f64::INFINITY, f64::min);
                 if here < best_value {
                     (best_value, lo) = (here, km);
+                    refined = Some((km, kc, found));
                 } else {
                     hi = km;
                 }
-                extra.push((km, kc));
-                extra_groups.extend(found);
             }
         }
     }
-    let kc_of = |k: usize| if k < nk { &kcs[k] } else { &extra[k - nk].1 };
-    let k_of = |k: usize| if k < nk { space.ks[k] } else { extra[k - nk].0 };
-    let measured_groups: usize = groups.iter().flatten().chain(&extra_groups).map(|g| g.measured).sum();
+    let kc_of = |k: usize| if k < nk { &kcs[k] } else { &refined.as_ref().expect("a refined K").1 };
+    let k_of = |k: usize| if k < nk { space.ks[k] } else { refined.as_ref().expect("a refined K").0 };
+    let extra_groups: &[GroupBest] = refined.as_ref().map_or(&[], |r| &r.2);
+    let measured_groups: usize = groups.iter().flatten().map(|g| g.measured).sum::<usize>() + refine_measured;
     let mut measured = measured_groups;
-    let all: Vec<&GroupBest> = groups.iter().flatten().chain(&extra_groups).collect();
+    let all: Vec<&GroupBest> = groups.iter().flatten().chain(extra_groups).collect();
     let fail = |all: &[&GroupBest]| -> EncodeError {
         match goal {
             Goal::MinMerit { max_ratio } => {
