@@ -11,7 +11,7 @@ use sibap_motion::Motion;
 
 /// The original motion, ready to measure candidates against.
 pub struct Evaluator<'m> {
-    pub reference: Reference,
+    pub reference: Reference<'m>,
     /// `None` in angle space, or when the kinematics cannot be linearised.
     lin: Option<Linearization>,
     /// Original values, motion layout (the motion's own: a copy would cost 4 bytes

@@ -14,7 +14,7 @@
 //! float 0.0) and in a sparse one (mask bit clear), so the choice of segment mode is a
 //! pure size choice made afterwards.
 
-use super::indexing::{Table, ZERO_CODE};
+use super::indexing::{SegmentTable, Table, ZERO_CODE};
 use super::prep::Prepared;
 use super::sparsing::Sparsing;
 use super::{LoopMode, Settings};
@@ -55,7 +55,7 @@ impl OpenLoopValues {
 #[derive(Clone, Debug)]
 pub struct FloatLane {
     /// Per column, `n - 1` values (row `i - 1` reconstructs frame `i`); 0.0 = zero.
-    /// Empty columns in a lean lane ([`FloatLane::lean`]).
+    /// Empty columns in a lean lane ([`FloatLane::new_lean`]).
     pub values: Vec<Vec<f32>>,
     /// Per column, `n` reconstructed values.
     pub recon: Vec<Vec<f32>>,
@@ -66,9 +66,23 @@ pub struct FloatLane {
 
 impl FloatLane {
     pub fn new(prep: &Prepared, sp: &Sparsing, loop_mode: LoopMode, open: Option<&OpenLoopValues>) -> FloatLane {
+        FloatLane::build(prep, sp, loop_mode, open, false)
+    }
+
+    /// A search's lane: only what a search reads, the reconstruction (for the errors)
+    /// and which values are nonzero (for the sizes), 4 bytes and a bit per value
+    /// instead of 8. Each column's values are turned into bits as soon as they are
+    /// computed, so the full lane never exists. The file is built from a full lane of
+    /// its own.
+    pub fn new_lean(prep: &Prepared, sp: &Sparsing, loop_mode: LoopMode, open: Option<&OpenLoopValues>) -> FloatLane {
+        FloatLane::build(prep, sp, loop_mode, open, true)
+    }
+
+    fn build(prep: &Prepared, sp: &Sparsing, loop_mode: LoopMode, open: Option<&OpenLoopValues>, lean: bool) -> FloatLane {
         let n = prep.n;
         let mut values = Vec::with_capacity(prep.m());
         let mut recon = Vec::with_capacity(prep.m());
+        let mut nonzero = Vec::with_capacity(if lean { prep.m() } else { 0 });
         for (j, x) in prep.cols.iter().enumerate() {
             let mut p = x[0];
             let mut v_col = Vec::with_capacity(n.saturating_sub(1));
@@ -93,36 +107,25 @@ impl FloatLane {
                 v_col.push(v);
                 r_col.push(p);
             }
-            values.push(v_col);
-            recon.push(r_col);
-        }
-        FloatLane { values, recon, nonzero: Vec::new() }
-    }
-}
-
-impl FloatLane {
-    /// Keeps only what a search reads: the reconstruction (for the errors) and which
-    /// values are nonzero (for the sizes), 4 bytes and a bit per value instead of 8.
-    /// The file is built from a full lane of its own.
-    pub fn lean(&mut self) {
-        self.nonzero = self
-            .values
-            .iter()
-            .map(|col| {
-                let mut words = vec![0u64; col.len().div_ceil(64)];
-                for (i, &v) in col.iter().enumerate() {
+            if lean {
+                let mut words = vec![0u64; v_col.len().div_ceil(64)];
+                for (i, &v) in v_col.iter().enumerate() {
                     if v != 0.0 {
                         words[i / 64] |= 1 << (i % 64);
                     }
                 }
-                words
-            })
-            .collect();
-        for col in &mut self.values {
-            *col = Vec::new();
+                nonzero.push(words);
+                values.push(Vec::new());
+            } else {
+                values.push(v_col);
+            }
+            recon.push(r_col);
         }
+        FloatLane { values, recon, nonzero }
     }
+}
 
+impl FloatLane {
     /// Nonzero values of column `j` among values `lo..hi` (0 for a freed column).
     pub fn nonzero_count(&self, j: usize, lo: usize, hi: usize) -> u64 {
         if let Some(words) = self.nonzero.get(j) {
@@ -186,7 +189,7 @@ fn exact_step(p: f32, target: f32, v0: f32) -> f32 {
 #[derive(Clone, Debug)]
 pub struct IndexLane {
     pub segment_frames: usize,
-    pub tables: Vec<Table>,
+    pub tables: Vec<SegmentTable>,
     /// Per column, `n - 1` codes: an entry of the row's segment table, or
     /// [`ZERO_CODE`] for a zero value (never the table's 0.0 entry itself).
     pub codes: Vec<Vec<u16>>,
@@ -194,19 +197,27 @@ pub struct IndexLane {
     pub recon: Vec<Vec<f32>>,
 }
 
-/// One closed-loop pass over a segment with a given table.
-struct Pass {
-    codes: Vec<u16>,
-    recon: Vec<f32>,
+/// What one closed-loop pass over a segment with a given table measured: its squared
+/// error, and per table entry the sum and count of the values assigned to it (for a
+/// refit).
+struct PassStats {
     sse: f64,
     sums: Vec<f64>,
     counts: Vec<u32>,
 }
 
-impl Pass {
-    fn new() -> Pass {
-        Pass { codes: Vec::new(), recon: Vec::new(), sse: 0.0, sums: Vec::new(), counts: Vec::new() }
+impl PassStats {
+    fn new() -> PassStats {
+        PassStats { sse: 0.0, sums: Vec::new(), counts: Vec::new() }
     }
+}
+
+/// Where a closed-loop pass writes its codes and reconstruction.
+enum PassOut<'a> {
+    /// Into the lane's columns, at the segment's rows.
+    Lane { codes: &'a mut [Vec<u16>], recon: &'a mut [Vec<f32>] },
+    /// Into a segment's scratch, column by column (`rows` per column).
+    Scratch { codes: &'a mut [u16], recon: &'a mut [f32] },
 }
 
 /// The frames (rows) segment `s` reconstructs: `first..=last`.
@@ -224,18 +235,20 @@ impl IndexLane {
         let mut tables = Vec::with_capacity(segments);
         let mut state: Vec<f32> = prep.cols.iter().map(|c| c[0]).collect();
         let mut pool: Vec<f64> = Vec::new();
-        let (mut cur, mut best) = (Pass::new(), Pass::new());
+        let (mut cur, mut best) = (PassStats::new(), PassStats::new());
+        let (mut scratch_codes, mut scratch_recon): (Vec<u16>, Vec<f32>) = (Vec::new(), Vec::new());
         for s in 0..segments {
             let (first, last) = segment_rows(n, nd, s);
             let rows = last + 1 - first;
             pool.clear();
+            pool.reserve_exact(m * rows);
             match settings.loop_mode {
                 LoopMode::Open => {
                     let ov = &open.expect("open-loop values").values;
                     for col in ov {
                         pool.extend_from_slice(&col[first - 1..last]);
                     }
-                    let table = Table::build(&pool, settings.bits, settings.rqt);
+                    let table = Table::build(&mut pool, settings.bits, settings.rqt);
                     for j in 0..m {
                         let mut p = state[j];
                         for i in first..=last {
@@ -253,7 +266,7 @@ impl IndexLane {
                         }
                         state[j] = p;
                     }
-                    tables.push(table);
+                    tables.push(table.segment_table());
                 }
                 LoopMode::Closed => {
                     // The open-loop values of this segment, from the decoder's pose at its start.
@@ -269,23 +282,30 @@ impl IndexLane {
                             }
                         }
                     }
-                    let mut table = Table::build(&pool, settings.bits, settings.rqt);
-                    closed_pass(prep, sp, &table, &state, first, last, &mut best);
-                    let mut best_table = table.clone();
+                    // The first pass writes the lane; a refit's pass goes to scratch
+                    // and is copied over only when it is better (memory: one
+                    // segment's codes and reconstruction beyond the lane, 6 bytes per value).
+                    let mut table = Table::build(&mut pool, settings.bits, settings.rqt);
+                    closed_pass(prep, sp, &table, &state, first, last, &mut best, PassOut::Lane { codes: &mut codes, recon: &mut recon });
+                    let mut best_table = table.segment_table();
                     for _ in 0..settings.refits {
                         table.refit(&best.sums, &best.counts);
-                        closed_pass(prep, sp, &table, &state, first, last, &mut cur);
+                        scratch_codes.resize(m * rows, 0);
+                        scratch_recon.resize(m * rows, 0.0);
+                        closed_pass(prep, sp, &table, &state, first, last, &mut cur, PassOut::Scratch { codes: &mut scratch_codes, recon: &mut scratch_recon });
                         if cur.sse < best.sse {
                             std::mem::swap(&mut cur, &mut best);
-                            best_table = table.clone();
+                            best_table = table.segment_table();
+                            for j in 0..m {
+                                codes[j][first - 1..last].copy_from_slice(&scratch_codes[j * rows..(j + 1) * rows]);
+                                recon[j][first..=last].copy_from_slice(&scratch_recon[j * rows..(j + 1) * rows]);
+                            }
                         } else {
                             break;
                         }
                     }
                     for j in 0..m {
-                        codes[j][first - 1..last].copy_from_slice(&best.codes[j * rows..(j + 1) * rows]);
-                        recon[j][first..=last].copy_from_slice(&best.recon[j * rows..(j + 1) * rows]);
-                        state[j] = best.recon[j * rows + rows - 1];
+                        state[j] = recon[j][last];
                     }
                     tables.push(best_table);
                 }
@@ -296,26 +316,27 @@ impl IndexLane {
 }
 
 /// Closed-loop quantization of rows `first..=last` of every column with `table`,
-/// starting from the decoder's pose `state`. Codes and reconstruction are stored
-/// column by column (`rows` per column).
-fn closed_pass(prep: &Prepared, sp: &Sparsing, table: &Table, state: &[f32], first: usize, last: usize, out: &mut Pass) {
-    out.codes.clear();
-    out.recon.clear();
-    out.sse = 0.0;
-    out.sums.clear();
-    out.sums.resize(table.len(), 0.0);
-    out.counts.clear();
-    out.counts.resize(table.len(), 0);
+/// starting from the decoder's pose `state`, into `out`.
+fn closed_pass(prep: &Prepared, sp: &Sparsing, table: &Table, state: &[f32], first: usize, last: usize, stats: &mut PassStats, mut out: PassOut) {
+    stats.sums.clear();
+    stats.sums.resize(table.len(), 0.0);
+    stats.counts.clear();
+    stats.counts.resize(table.len(), 0);
+    let rows = last + 1 - first;
     let mut sse = 0f64;
     for (j, x) in prep.cols.iter().enumerate() {
+        let (codes, recon): (&mut [u16], &mut [f32]) = match &mut out {
+            PassOut::Lane { codes, recon } => (&mut codes[j][first - 1..last], &mut recon[j][first..=last]),
+            PassOut::Scratch { codes, recon } => (&mut codes[j * rows..(j + 1) * rows], &mut recon[j * rows..(j + 1) * rows]),
+        };
         let mut p = state[j];
-        for &xi in &x[first..=last] {
+        for ((&xi, code_out), recon_out) in x[first..=last].iter().zip(codes.iter_mut()).zip(recon.iter_mut()) {
             let r = xi as f64 - p as f64;
             let mut code = ZERO_CODE;
             if sp.keep(j, r) {
                 let e = table.nearest(r);
-                out.sums[e as usize] += r;
-                out.counts[e as usize] += 1;
+                stats.sums[e as usize] += r;
+                stats.counts[e as usize] += 1;
                 if e as usize != table.zero {
                     p += table.entries[e as usize];
                     code = e;
@@ -323,9 +344,9 @@ fn closed_pass(prep: &Prepared, sp: &Sparsing, table: &Table, state: &[f32], fir
             }
             let err = xi as f64 - p as f64;
             sse += err * err;
-            out.codes.push(code);
-            out.recon.push(p);
+            *code_out = code;
+            *recon_out = p;
         }
     }
-    out.sse = sse;
+    stats.sse = sse;
 }

@@ -456,24 +456,25 @@ fn measured_points(motion: &Motion) -> u128 {
 /// positions, the bounds and their frame cache: each is built only when it fits in
 /// the rest of [`Settings::memory_budget_bytes`]). Per input value
 /// (frame x DOF): the coded columns (4), the float lane's values and reconstruction
-/// (8), an index lane's codes and reconstruction (6), the decoded frames in both
-/// layouts and the file (4 + 4 + 4), the error reference (4), and in
-/// a search the float lane of every `K` tried (8 each, 16 in open loop) and
-/// the index-lane cache (6 per value and lane, at most its 256 MiB cap).
-/// Per joint: the skeleton copies and pose buffers (~512).
+/// (8), an index lane being built with its scratch (24: the lane's codes and
+/// reconstruction, the segment's pool of differences, its sorted runs and a refit's
+/// pass), the decoded frames in both layouts and the file (4 + 4 + 4); in a search,
+/// the float lane of every `K` tried (8 each, 16 in open loop), the index-lane cache
+/// (6 per value and lane, at most its cap), and one more index lane with its scratch
+/// per search thread beyond the first.
+/// Per joint: the skeleton copies and pose buffers (~512). The error reference
+/// borrows the motion's values.
 pub fn estimated_peak_bytes(motion: &Motion, opts: &EncodeOptions) -> u64 {
     let n = motion.frame_count() as u128;
     let md = motion.dof_count() as u128;
     let values = n * md;
     let source_dofs = motion.bap_ids.as_ref().and_then(|ids| ids.iter().max()).map_or(md, |&m| m as u128);
     let points = measured_points(motion);
-    // The reference poses the original for each measurement; a search stores its
-    // positions only when they fit the rest of the budget (`Evaluator::new`).
-    let reference = 4 * values;
-    let mut total = values * (4 + 8 + 6 + 4 + 4) + 4 * source_dofs * n + reference;
+    let mut total = values * (4 + 8 + 24 + 4 + 4) + 4 * source_dofs * n;
     if opts.goal.is_some() {
-        // The K ladder of an error bound has 6 values; the coarse-to-fine search's
-        // bisection on log K holds up to 2 more contexts.
+        // The K ladder of an error bound has 6 values; the coarse-to-fine search holds
+        // at most 2 contexts at once, the exact search (short clips) all of them and
+        // the bisection's 2 more.
         let ks = match opts.k {
             Some(_) => 1,
             None => 6 + 2,
@@ -481,10 +482,11 @@ pub fn estimated_peak_bytes(motion: &Motion, opts: &EncodeOptions) -> u64 {
         // The lane cache holds index lanes (6 bytes per value each) up to its cap.
         let nds = if opts.segment_frames.is_some() { 1 } else { n.max(1) };
         // Per K: the float lane's values and reconstruction (8; a search keeps the
-        // reconstruction and a bit per value, but holds all of it while building),
-        // and in open loop the emitted differences (8).
+        // reconstruction and a bit per value), and in open loop the emitted
+        // differences (8).
         let per_k = if opts.settings.loop_mode == LoopMode::Open { 8 + 8 } else { 8 };
-        total += values * per_k * ks + (6 * values * ks * nds).min(search::LANE_CACHE_BYTES as u128);
+        let threads = search::threads() as u128;
+        total += values * per_k * ks + (6 * values * ks * nds).min(search::LANE_CACHE_BYTES as u128) + 24 * values * (threads - 1);
     }
     total += 512 * points + 64 * md + (1 << 20);
     total.min(u64::MAX as u128) as u64

@@ -117,6 +117,18 @@ pub(crate) fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync 
     }
 }
 
+/// Threads the search's parallel maps run on (1 without the `parallel` feature).
+pub(crate) fn threads() -> usize {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::current_num_threads()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        1
+    }
+}
+
 /// Everything that depends on `K` only.
 pub(crate) struct KContext {
     pub sparsing: Sparsing,
@@ -132,11 +144,12 @@ impl KContext {
         KContext { sparsing, open, float }
     }
 
-    /// A search's context: its float lane lean ([`FloatLane::lean`]).
+    /// A search's context: its float lane lean ([`FloatLane::new_lean`]).
     pub fn for_search(prep: &Prepared, settings: &Settings, k: f64) -> KContext {
-        let mut kc = KContext::new(prep, settings, k);
-        kc.float.lean();
-        kc
+        let sparsing = Sparsing::new(prep, settings.variant, k);
+        let open = (settings.loop_mode == LoopMode::Open).then(|| OpenLoopValues::new(prep, &sparsing));
+        let float = FloatLane::new_lean(prep, &sparsing, settings.loop_mode, open.as_ref());
+        KContext { sparsing, open, float }
     }
 
     pub fn index_lane(&self, prep: &Prepared, settings: &Settings, nd: u16) -> IndexLane {
@@ -160,7 +173,7 @@ impl LaneCache {
     fn lane_bytes(l: &IndexLane) -> usize {
         l.codes.iter().map(|c| 2 * c.len()).sum::<usize>()
             + l.recon.iter().map(|r| 4 * r.len()).sum::<usize>()
-            + l.tables.iter().map(|t| 8 * t.len()).sum::<usize>()
+            + l.tables.iter().map(|t| 4 * t.len() + std::mem::size_of::<super::indexing::SegmentTable>()).sum::<usize>()
     }
 
     pub fn get(&self, s: &Searcher, kcs: &[KContext], k: usize, nd: u16) -> std::sync::Arc<IndexLane> {
@@ -772,6 +785,18 @@ fn best_of_group(s: &Searcher, kc: &KContext, ki: usize, nd: u16, fdfs: &[u16], 
     }
 }
 
+/// The groups evaluated so far, by (K index, position in the segment lengths): only
+/// the evaluated ones are held (a slot for every `K` and `n_d` would grow with the
+/// frame count). In key order, which is the order the search combines them in.
+#[derive(Default)]
+struct Groups(std::collections::BTreeMap<(usize, usize), GroupBest>);
+
+impl Groups {
+    fn has(&self, k: usize, p: usize) -> bool {
+        self.0.contains_key(&(k, p))
+    }
+}
+
 /// Positions (into the sorted segment lengths `nds`) of the coarse stage: a geometric
 /// ladder of ratio [`COARSE_RATIO`] from the shortest to the longest, and the lengths
 /// that cut the clip into 1 to 4 equal segments.
@@ -811,11 +836,10 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
             kcs[*k] = Some(kc);
         }
     };
-    // Evaluated groups: index ki * len + position.
-    let mut groups: Vec<Option<GroupBest>> = (0..nk * len).map(|_| None).collect();
+    let mut groups = Groups::default();
     let mut lanes = 0usize;
-    let mut evaluate = |groups: &mut Vec<Option<GroupBest>>, kcs: &mut Vec<Option<KContext>>, want: Vec<(usize, usize)>| {
-        let want: Vec<(usize, usize)> = want.into_iter().filter(|&(k, p)| groups[k * len + p].is_none()).collect();
+    let mut evaluate = |groups: &mut Groups, kcs: &mut Vec<Option<KContext>>, want: Vec<(usize, usize)>| {
+        let want: Vec<(usize, usize)> = want.into_iter().filter(|&(k, p)| !groups.has(k, p)).collect();
         let mut ks: Vec<usize> = want.iter().map(|w| w.0).collect();
         ks.sort_unstable();
         ks.dedup();
@@ -824,7 +848,7 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
         let results = par_map(&want, |&(k, p)| best_of_group(s, kcs[k].as_ref().expect("ensured"), k, nds[p], &space.fdfs, goal, raw));
         lanes += want.len();
         for ((k, p), g) in want.into_iter().zip(results) {
-            groups[k * len + p] = Some(g);
+            groups.0.insert((k, p), g);
         }
     };
     let rows_total = s.prep.n.saturating_sub(1).max(1);
@@ -834,27 +858,23 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
     // coarse ladder and the refinement.
     let mut ks: Vec<usize> = (0..nk).collect();
     if nk > K_SEEDS {
-        // One K at a time, keeping the contexts of the K_SEEDS best so far only.
+        // One K at a time, each context freed once its groups are evaluated (the
+        // seeds' are built again below: a float lane costs a small part of a group).
         let first = coarse_positions(&nds, rows_total, K_RATIO);
         let mut by: Vec<(f64, usize)> = Vec::new();
         for k in 0..nk {
             evaluate(&mut groups, &mut kcs, first.iter().map(|&p| (k, p)).collect());
-            let best_of_k = groups[k * len..(k + 1) * len].iter().flatten().map(|g| g.value).fold(f64::INFINITY, f64::min);
+            kcs[k] = None;
+            let best_of_k = groups.0.range((k, 0)..(k + 1, 0)).map(|(_, g)| g.value).fold(f64::INFINITY, f64::min);
             by.push((best_of_k, k));
-            by.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            for (rank, &(value, k)) in by.iter().enumerate() {
-                if rank >= K_SEEDS || !value.is_finite() {
-                    kcs[k] = None;
-                }
-            }
         }
+        by.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         ks = by.into_iter().filter(|x| x.0.is_finite()).take(K_SEEDS).map(|x| x.1).collect();
         ks.sort_unstable();
     }
     evaluate(&mut groups, &mut kcs, ks.iter().flat_map(|&k| coarse.iter().map(move |&p| (k, p))).collect());
-    let value = |groups: &[Option<GroupBest>], k: usize, p: usize| groups[k * len + p].as_ref().map(|g| g.value);
     let best_tie = |g: &GroupBest| g.rows.first().map(tie);
-    let any_finite = |groups: &[Option<GroupBest>]| groups.iter().flatten().any(|g| g.value.is_finite());
+    let any_finite = |groups: &Groups| groups.0.values().any(|g| g.value.is_finite());
     if !any_finite(&groups) {
         // Nothing evaluated qualifies: make sure by evaluating every group.
         evaluate(&mut groups, &mut kcs, (0..nk).flat_map(|k| (0..len).map(move |p| (k, p))).collect());
@@ -862,10 +882,9 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
         // The best few evaluated groups, then rounds that evaluate new lengths on both
         // sides of each seed's current best, between it and its nearest evaluated
         // neighbours, until both neighbours are adjacent.
-        let mut ranked: Vec<(usize, usize)> =
-            (0..nk).flat_map(|k| (0..len).map(move |p| (k, p))).filter(|&(k, p)| value(&groups, k, p).is_some_and(f64::is_finite)).collect();
-        let key = |groups: &[Option<GroupBest>], k: usize, p: usize| {
-            let g = groups[k * len + p].as_ref().expect("evaluated");
+        let mut ranked: Vec<(usize, usize)> = groups.0.iter().filter(|(_, g)| g.value.is_finite()).map(|(&kp, _)| kp).collect();
+        let key = |groups: &Groups, k: usize, p: usize| {
+            let g = groups.0.get(&(k, p)).expect("evaluated");
             (g.value, best_tie(g))
         };
         ranked.sort_by(|a, b| {
@@ -876,8 +895,8 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
         loop {
             let mut want = Vec::new();
             for &(k, c) in &seeds {
-                let lo = (0..c).rev().find(|&p| groups[k * len + p].is_some());
-                let hi = (c + 1..len).find(|&p| groups[k * len + p].is_some());
+                let lo = groups.0.range((k, 0)..(k, c)).next_back().map(|(kp, _)| kp.1);
+                let hi = groups.0.range((k, c + 1)..(k + 1, 0)).next().map(|(kp, _)| kp.1);
                 // Unevaluated positions strictly between: (a, b) exclusive.
                 for (a, b) in [(lo.map_or(-1, |p| p as i64), c as i64), (c as i64, hi.map_or(len as i64, |p| p as i64))] {
                     let w = b - a - 1;
@@ -894,7 +913,7 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
             }
             want.sort_unstable();
             want.dedup();
-            want.retain(|&(k, p)| groups[k * len + p].is_none());
+            want.retain(|&(k, p)| !groups.has(k, p));
             if want.is_empty() {
                 break;
             }
@@ -902,11 +921,11 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
             // Each seed moves to the best evaluated length between its neighbours.
             for seed in &mut seeds {
                 let (k, c) = *seed;
-                let lo = (0..c).rev().find(|&p| groups[k * len + p].is_some()).unwrap_or(c);
-                let hi = (c + 1..len).find(|&p| groups[k * len + p].is_some()).unwrap_or(c);
+                let lo = groups.0.range((k, 0)..(k, c)).next_back().map_or(c, |(kp, _)| kp.1);
+                let hi = groups.0.range((k, c + 1)..(k + 1, 0)).next().map_or(c, |(kp, _)| kp.1);
                 let mut best = c;
                 for p in lo..=hi {
-                    if groups[k * len + p].is_none() {
+                    if !groups.has(k, p) {
                         continue;
                     }
                     let (kp, kb) = (key(&groups, k, p), key(&groups, k, best));
@@ -927,15 +946,14 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
     // is K = 0.081, DEF 2.55 cm; K = 0.161 meets the bound only at n_d = 1081, which
     // no ladder tries). Bisection on log K between the two, each midpoint searched
     // at the segment lengths of the best groups found so far.
-    // Memory: one midpoint's context at a time, and only the best one is kept (with
-    // its groups), so the search holds at most two contexts beyond the ladder's.
+    // Memory: the ladder's contexts are freed first (the final choice builds again
+    // the one it needs), and only the best midpoint's context is kept (with its
+    // groups), so the search holds at most two contexts.
     let mut refined: Option<(f64, KContext, Vec<GroupBest>)> = None;
     let mut refine_measured = 0usize;
     if nk > 1 && !matches!(goal, Goal::MinMerit { .. }) {
-        let mut feasible: Vec<(f64, usize, usize)> = (0..nk)
-            .flat_map(|k| (0..len).map(move |p| (k, p)))
-            .filter_map(|(k, p)| value(&groups, k, p).filter(|v| v.is_finite()).map(|v| (v, k, p)))
-            .collect();
+        kcs.iter_mut().for_each(|kc| *kc = None);
+        let mut feasible: Vec<(f64, usize, usize)> = groups.0.iter().filter(|(_, g)| g.value.is_finite()).map(|(&(k, p), g)| (g.value, k, p)).collect();
         feasible.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
         if let Some(&(best_value, kb, _)) = feasible.first() {
             let mut positions: Vec<usize> = feasible.iter().take(REFINE_SEEDS).map(|x| x.2).collect();
@@ -969,9 +987,9 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
     }
     let k_of = |k: usize| if k < nk { space.ks[k] } else { refined.as_ref().expect("a refined K").0 };
     let extra_groups: &[GroupBest] = refined.as_ref().map_or(&[], |r| &r.2);
-    let measured_groups: usize = groups.iter().flatten().map(|g| g.measured).sum::<usize>() + refine_measured;
+    let measured_groups: usize = groups.0.values().map(|g| g.measured).sum::<usize>() + refine_measured;
     let mut measured = measured_groups;
-    let all: Vec<&GroupBest> = groups.iter().flatten().chain(extra_groups).collect();
+    let all: Vec<&GroupBest> = groups.0.values().chain(extra_groups).collect();
     let fail = |all: &[&GroupBest]| -> EncodeError {
         match goal {
             Goal::MinMerit { max_ratio } => {
@@ -1008,14 +1026,26 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
             let mut lanes_needed: Vec<(usize, u16)> = cands.iter().filter(|r| r.exact.is_none()).map(|r| (r.k, r.nd)).collect();
             lanes_needed.sort_unstable();
             lanes_needed.dedup();
-            let ladder_ks: Vec<usize> = lanes_needed.iter().map(|l| l.0).filter(|&k| k < nk).collect();
-            ensure(&mut kcs, &ladder_ks);
-            let kcs = &kcs;
-            let results = par_map(&lanes_needed, |&(k, nd)| {
-                let kc = kc_of(kcs, &refined, k);
-                let il = kc.index_lane(s.prep, s.settings, nd);
-                cands.iter().filter(|r| r.k == k && r.nd == nd && r.exact.is_none()).map(|r| (r.k, r.nd, r.f, measure(s, kc, &il, r.f))).collect::<Vec<_>>()
-            });
+            // One K at a time (memory: its context, and the kept midpoint's); results
+            // combined in the order of `lanes_needed`, whatever the thread count.
+            let mut results = Vec::new();
+            let mut ks_needed: Vec<usize> = lanes_needed.iter().map(|l| l.0).collect();
+            ks_needed.dedup();
+            for k in ks_needed {
+                let lanes_of_k: Vec<(usize, u16)> = lanes_needed.iter().copied().filter(|l| l.0 == k).collect();
+                if k < nk {
+                    ensure(&mut kcs, &[k]);
+                }
+                let here = par_map(&lanes_of_k, |&(k, nd)| {
+                    let kc = kc_of(&kcs, &refined, k);
+                    let il = kc.index_lane(s.prep, s.settings, nd);
+                    cands.iter().filter(|r| r.k == k && r.nd == nd && r.exact.is_none()).map(|r| (r.k, r.nd, r.f, measure(s, kc, &il, r.f))).collect::<Vec<_>>()
+                });
+                results.extend(here);
+                if k < nk && nk > 1 {
+                    kcs[k] = None;
+                }
+            }
             lanes += lanes_needed.len();
             for (k, nd, f, v) in results.into_iter().flatten() {
                 if let Some(r) = cands.iter_mut().find(|r| r.k == k && r.nd == nd && r.f == f) {

@@ -436,18 +436,34 @@ fn encoder_memory_per_value_on_an_ordinary_motion() {
     assert!(per_value <= 32.0, "{per_value} bytes per value");
     // Both give the same file.
     assert_eq!(encode(&m, &search).unwrap().bytes, encode(&m, &without_cache(&m)).unwrap().bytes);
-    // An error bound searches a ladder of K and every n_d: the contexts of up to
-    // four K at once (8 bytes per value each) and the index-lane cache (6 bytes per
-    // value and lane, up to its fixed cap, so it weighs most on short clips): printed,
-    // not bounded.
+    // An error bound searches a ladder of K and every n_d. It holds at most two K
+    // contexts (4 bytes and a bit per value each) and, per search thread, an index
+    // lane being built with its scratch, which grows with the segment length (one
+    // segment can be the whole clip). On one thread it stays within the same 32
+    // bytes per value; each further thread adds a lane (printed). Both are within
+    // the up-front estimate, which counts the threads.
     let ladder = EncodeOptions::search(Goal::MaxDefCm(2.0));
     let lean = |m: &Motion| {
         let mut o = ladder.clone();
         o.settings.memory_budget_bytes = codec::estimated_peak_bytes(m, &o) + Linearization::estimated_bytes(m);
         o
     };
-    let per_value = encode_bytes_per_value_with(sibap_motion::demo::walk_frames, [400, 800], lean);
-    eprintln!("demo walk, pruned search over F, n_d and the K ladder (DEF <= 2 cm), no speed-ups: {per_value:.1} bytes per input value");
+    let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a thread pool");
+    let per_value = one_thread.install(|| encode_bytes_per_value_with(sibap_motion::demo::walk_frames, [400, 800], lean));
+    eprintln!("demo walk, pruned search over F, n_d and the K ladder (DEF <= 2 cm), no speed-ups, one thread: {per_value:.1} bytes per input value");
+    assert!(per_value <= 32.0, "{per_value} bytes per value");
+    let two_threads = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a thread pool");
+    let per_value = two_threads.install(|| encode_bytes_per_value_with(sibap_motion::demo::walk_frames, [400, 800], lean));
+    eprintln!("same, two threads: {per_value:.1} bytes per input value");
+    for pool in [&one_thread, &two_threads] {
+        let (peak, estimate) = pool.install(|| {
+            let o = lean(&m);
+            let (_, peak) = peak_during(|| encode(&m, &o).map(|_| ()));
+            (peak as u64, codec::estimated_peak_bytes(&m, &o) + codec::search_speedup_bytes(&m, &o))
+        });
+        eprintln!("demo walk, 800 frames, K ladder on {} thread(s): peak {peak} bytes, estimate {estimate}", pool.current_num_threads());
+        assert!(peak <= estimate, "peak {peak} over the estimate {estimate}");
+    }
 }
 
 /// A budget smaller than the estimate is refused before any work, with a message

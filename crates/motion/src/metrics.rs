@@ -35,8 +35,8 @@
 //! Stored positions cost `24 * points` bytes per frame. When that is more than
 //! [`MATERIALIZED_BYTES_PER_VALUE`] per input value (`points * 24 > 16 * dofs`: a
 //! skeleton with many joints and few channels, such as 100,000 dof-less joints),
-//! the reference keeps the original values instead (4 bytes per value) and poses
-//! the original frame by frame inside [`Reference::measure`]. Both ways compute the
+//! the reference borrows the original values instead (no copy) and poses the
+//! original frame by frame inside [`Reference::measure`]. Both ways compute the
 //! same numbers with the same operations, so the reports are bit-for-bit equal.
 
 use crate::kinematics::{distance, Fk, SkeletonError, Vec3};
@@ -93,9 +93,11 @@ pub enum PointSet {
 /// original positions; past it, positions are computed per frame when measuring.
 pub const MATERIALIZED_BYTES_PER_VALUE: usize = 16;
 
-/// An original motion prepared for measuring decoded versions of it.
+/// An original motion prepared for measuring decoded versions of it. It borrows the
+/// original's values (where it poses them per frame, or in angle space) rather than
+/// copying them: 4 bytes per value.
 #[derive(Clone, Debug)]
-pub struct Reference {
+pub struct Reference<'m> {
     frames: usize,
     dof_count: usize,
     fk: Option<Fk>,
@@ -104,8 +106,9 @@ pub struct Reference {
     /// Position space: `frames * selected` original positions, frame-major; empty when
     /// they are computed per frame (`values` then holds the original).
     positions: Vec<Vec3>,
-    /// Angle space, and position space without stored positions: the original values.
-    values: Vec<f32>,
+    /// Angle space, and position space without stored positions: the original values
+    /// (empty when positions are stored).
+    values: &'m [f32],
     item_names: Vec<String>,
 }
 
@@ -178,26 +181,26 @@ impl Accumulator {
     }
 }
 
-impl Reference {
+impl<'m> Reference<'m> {
     /// Prepares `original`: position space when it has a skeleton, else angle space.
     /// The points are [`PointSet::Distinct`].
-    pub fn new(original: &Motion) -> Result<Reference, SkeletonError> {
+    pub fn new(original: &'m Motion) -> Result<Reference<'m>, SkeletonError> {
         Self::build(original, true, PointSet::Distinct)
     }
 
     /// [`Reference::new`] measuring the given point set.
-    pub fn with_points(original: &Motion, points: PointSet) -> Result<Reference, SkeletonError> {
+    pub fn with_points(original: &'m Motion, points: PointSet) -> Result<Reference<'m>, SkeletonError> {
         Self::build(original, true, points)
     }
 
-    /// [`Reference::new`] that never stores the original's positions (4 bytes per
-    /// value instead of up to [`MATERIALIZED_BYTES_PER_VALUE`]): for a few
+    /// [`Reference::new`] that never stores the original's positions (it borrows the
+    /// values instead of up to [`MATERIALIZED_BYTES_PER_VALUE`] per value): for a few
     /// measurements, where posing the original again costs little. Same reports.
-    pub fn new_unstored(original: &Motion) -> Result<Reference, SkeletonError> {
+    pub fn new_unstored(original: &'m Motion) -> Result<Reference<'m>, SkeletonError> {
         Self::build(original, false, PointSet::Distinct)
     }
 
-    fn build(original: &Motion, may_store: bool, set: PointSet) -> Result<Reference, SkeletonError> {
+    fn build(original: &'m Motion, may_store: bool, set: PointSet) -> Result<Reference<'m>, SkeletonError> {
         let frames = original.frame_count();
         let dof_count = original.dof_count();
         if original.values.len() != frames * dof_count {
@@ -222,9 +225,9 @@ impl Reference {
                             kept.extend(selected.iter().map(|&p| frame[p]));
                         }
                     }
-                    (kept, Vec::new())
+                    (kept, &[][..])
                 } else {
-                    (Vec::new(), original.values.clone())
+                    (Vec::new(), &original.values[..])
                 };
                 let item_names = selected.iter().map(|&p| fk.points()[p].name.clone()).collect();
                 Ok(Reference { frames, dof_count, fk: Some(fk), selected, positions, values, item_names })
@@ -235,7 +238,7 @@ impl Reference {
                 fk: None,
                 selected: Vec::new(),
                 positions: Vec::new(),
-                values: original.values.clone(),
+                values: &original.values,
                 item_names: original.dof_names.clone(),
             }),
         }

@@ -191,6 +191,7 @@ fn bap_data_is_measured_in_angle_space() {
     assert!((three / one - 3.0).abs() < 1e-3);
     let json = serde_json::to_value(&rep).unwrap();
     assert_eq!(json["space"], "angle");
-    let pos = Reference::new(&excerpt(&c, "bvh/Swagger.bvh", None, 5)).unwrap();
+    let swagger = excerpt(&c, "bvh/Swagger.bvh", None, 5);
+    let pos = Reference::new(&swagger).unwrap();
     assert_eq!(serde_json::to_value(pos.measure(&excerpt(&c, "bvh/Swagger.bvh", None, 5).values)).unwrap()["space"], "position");
 }
