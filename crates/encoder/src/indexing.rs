@@ -100,17 +100,33 @@ impl Table {
         let rqt = rqt.unwrap_or_else(|| auto_rqt(max_abs));
         // `key` is monotone in the value, so sorting the values sorts the keys and
         // makes each key a run; within a run the values are in increasing order,
-        // the order each key's sum adds them in.
-        pool.sort_unstable_by(f64::total_cmp);
+        // the order each key's sum adds them in. The exact +0.0 values (dropped differences, DOFs at rest: often most of the
+        // pool) are moved to the end and left out of the sort, then put back between
+        // -0.0 and the positives, inside key 0's run. They count in that run but add
+        // nothing to a sum: key 0's strip is represented by 0.0.
         let total = pool.len();
-        // The exact +0.0 values (dropped differences, DOFs at rest: often most of the
-        // pool) sit between -0.0 and the positives, inside key 0's run. They count in
-        // that run but add nothing to a sum: key 0's strip is represented by 0.0.
-        let plus_zero = pool.partition_point(|v| v.total_cmp(&0.0).is_lt());
-        let zeros = pool[plus_zero..].partition_point(|v| v.to_bits() == 0);
+        let mut nonzero = 0;
+        for i in 0..total {
+            if pool[i].to_bits() != 0 {
+                pool.swap(nonzero, i);
+                nonzero += 1;
+            }
+        }
+        let zeros = total - nonzero;
+        pool[..nonzero].sort_unstable_by(f64::total_cmp);
+        let plus_zero = pool[..nonzero].partition_point(|v| v.total_cmp(&0.0).is_lt());
+        pool[plus_zero..].rotate_right(zeros);
         // Distinct keys: run `i` is `pool[starts[i]..starts[i + 1]]` (counted first, so
         // that the list is allocated once at its size).
-        let runs = pool.iter().enumerate().filter(|&(i, &v)| i == 0 || key(v, rqt) != key(pool[i - 1], rqt)).count();
+        let mut runs = 0usize;
+        let mut previous = None;
+        for &v in pool.iter() {
+            let k = key(v, rqt);
+            if previous != Some(k) {
+                runs += 1;
+                previous = Some(k);
+            }
+        }
         // u32: a segment's pool holds at most 65,535 rows of 65,535 columns, < 2^32.
         let mut starts: Vec<u32> = Vec::with_capacity(runs + 1);
         let mut zero_pos = None;
