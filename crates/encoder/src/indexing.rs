@@ -222,7 +222,7 @@ impl Table {
             rem_b -= 1;
         }
         // Representatives.
-        let mut reps: Vec<f32> = strips
+        let reps: Vec<f32> = strips
             .iter()
             .map(|&(a, b)| {
                 let holds_zero = zero_pos.is_some_and(|z| a <= z && z < b);
@@ -234,7 +234,14 @@ impl Table {
                 }
             })
             .collect();
-        let mut upper_keys: Vec<i64> = strips.iter().map(|&(_, b)| key_of(b - 1)).collect();
+        let upper_keys: Vec<i64> = strips.iter().map(|&(_, b)| key_of(b - 1)).collect();
+        Table::from_strips(reps, upper_keys, nb, rqt)
+    }
+
+    /// The table of strips with representatives `reps` (increasing) and last keys
+    /// `upper_keys`: 0.0 put in (a strip of its own when `nb` allows, else in place of
+    /// the representative nearest zero), equal representatives merged.
+    fn from_strips(mut reps: Vec<f32>, mut upper_keys: Vec<i64>, nb: usize, rqt: f64) -> Table {
         if !reps.contains(&0.0) {
             if reps.len() < nb {
                 // A strip of no members, so that 0.0 has an entry.
@@ -395,7 +402,8 @@ mod tests {
 
     /// The straightforward build this crate used before [`Table::build`] learnt to
     /// work in place: (key, value) pairs sorted by key, and a list of distinct keys.
-    /// The in-place build must give the same table, bit for bit.
+    /// The in-place build must give the same table, bit for bit. (Both end in
+    /// [`Table::from_strips`], which the change did not touch.)
     fn reference_build(pool: &[f64], bits: u8, rqt: Option<f64>) -> Table {
         let max_abs = pool.iter().fold(0f64, |a, v| a.max(v.abs()));
         let rqt = rqt.unwrap_or_else(|| auto_rqt(max_abs));
@@ -493,7 +501,7 @@ mod tests {
             rem_b -= 1;
         }
         // Representatives.
-        let mut reps: Vec<f32> = strips
+        let reps: Vec<f32> = strips
             .iter()
             .map(|&(a, b)| {
                 let holds_zero = zero_pos.is_some_and(|z| a <= z && z < b);
@@ -505,32 +513,8 @@ mod tests {
                 }
             })
             .collect();
-        let mut upper_keys: Vec<i64> = strips.iter().map(|&(_, b)| distinct[b - 1].0).collect();
-        if !reps.contains(&0.0) {
-            if reps.len() < nb {
-                // A strip of no members, so that 0.0 has an entry.
-                let pos = reps.partition_point(|&r| r < 0.0);
-                reps.insert(pos, 0.0);
-                // No member maps to it: it shares its upper key with the strip before it.
-                let k = if pos == 0 { i64::MIN } else { upper_keys[pos - 1] };
-                upper_keys.insert(pos, k);
-            } else {
-                let pos = (0..reps.len()).min_by(|&a, &b| reps[a].abs().total_cmp(&reps[b].abs())).expect("nb >= 2 strips");
-                reps[pos] = 0.0;
-            }
-        }
-        // Merge equal representatives (and any out-of-order rounding).
-        let mut entries: Vec<f32> = Vec::with_capacity(reps.len());
-        let mut strip_entry = Vec::with_capacity(reps.len());
-        for &r in &reps {
-            if entries.last().map_or(true, |&l| r > l) {
-                entries.push(r);
-            }
-            strip_entry.push((entries.len() - 1) as u16);
-        }
-        let zero = entries.iter().position(|&e| e == 0.0).expect("0.0 was put in the table");
-        let wide = entries.iter().map(|&e| e as f64).collect();
-        Table { entries, wide, zero, rqt, upper_keys, strip_entry }
+        let upper_keys: Vec<i64> = strips.iter().map(|&(_, b)| distinct[b - 1].0).collect();
+        Table::from_strips(reps, upper_keys, nb, rqt)
     }
 
     fn pool_strategy() -> impl proptest::strategy::Strategy<Value = Vec<f64>> {

@@ -81,9 +81,10 @@ impl Default for PredictiveOptions {
 /// beyond the motion itself. Per input value (frame x DOF): the coded columns (4),
 /// one coding's residuals, reconstruction and decoded motion (4 + 4 + 4), the file's
 /// residuals (4) and bytes (at most 4), the decoded frames (4 per source value), and
-/// the error reference (4, or its stored positions, at most
-/// [`sibap_motion::metrics::MATERIALIZED_BYTES_PER_VALUE`]). Per joint: the skeleton
-/// copies and pose buffers (~512).
+/// the error reference's stored positions (at most
+/// [`sibap_motion::metrics::MATERIALIZED_BYTES_PER_VALUE`]; a reference that poses the
+/// original per frame borrows its values). Per joint: the skeleton copies and pose
+/// buffers (~512).
 pub fn estimated_peak_bytes(motion: &Motion) -> u64 {
     let n = motion.frame_count() as u128;
     let md = motion.dof_count() as u128;
@@ -91,7 +92,7 @@ pub fn estimated_peak_bytes(motion: &Motion) -> u64 {
     let source_dofs = motion.bap_ids.as_ref().and_then(|ids| ids.iter().max()).map_or(md, |&m| m as u128);
     let points = super::measured_points(motion);
     let stored = motion.skeleton.is_some() && sibap_motion::metrics::stores_positions(points as usize, md as usize);
-    let reference = if stored { sibap_motion::metrics::MATERIALIZED_BYTES_PER_VALUE as u128 * values } else { 4 * values };
+    let reference = if stored { sibap_motion::metrics::MATERIALIZED_BYTES_PER_VALUE as u128 * values } else { 0 };
     let total = values * (4 + 12 + 4 + 4) + 4 * source_dofs * n + reference + 512 * points + 64 * md + (1 << 20);
     total.min(u64::MAX as u128) as u64
 }

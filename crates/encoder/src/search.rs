@@ -138,17 +138,18 @@ pub(crate) struct KContext {
 
 impl KContext {
     pub fn new(prep: &Prepared, settings: &Settings, k: f64) -> KContext {
-        let sparsing = Sparsing::new(prep, settings.variant, k);
-        let open = (settings.loop_mode == LoopMode::Open).then(|| OpenLoopValues::new(prep, &sparsing));
-        let float = FloatLane::new(prep, &sparsing, settings.loop_mode, open.as_ref());
-        KContext { sparsing, open, float }
+        KContext::build(prep, settings, k, FloatLane::new)
     }
 
     /// A search's context: its float lane lean ([`FloatLane::new_lean`]).
     pub fn for_search(prep: &Prepared, settings: &Settings, k: f64) -> KContext {
+        KContext::build(prep, settings, k, FloatLane::new_lean)
+    }
+
+    fn build(prep: &Prepared, settings: &Settings, k: f64, float_lane: fn(&Prepared, &Sparsing, LoopMode, Option<&OpenLoopValues>) -> FloatLane) -> KContext {
         let sparsing = Sparsing::new(prep, settings.variant, k);
         let open = (settings.loop_mode == LoopMode::Open).then(|| OpenLoopValues::new(prep, &sparsing));
-        let float = FloatLane::new_lean(prep, &sparsing, settings.loop_mode, open.as_ref());
+        let float = float_lane(prep, &sparsing, settings.loop_mode, open.as_ref());
         KContext { sparsing, open, float }
     }
 
@@ -788,14 +789,7 @@ fn best_of_group(s: &Searcher, kc: &KContext, ki: usize, nd: u16, fdfs: &[u16], 
 /// The groups evaluated so far, by (K index, position in the segment lengths): only
 /// the evaluated ones are held (a slot for every `K` and `n_d` would grow with the
 /// frame count). In key order, which is the order the search combines them in.
-#[derive(Default)]
-struct Groups(std::collections::BTreeMap<(usize, usize), GroupBest>);
-
-impl Groups {
-    fn has(&self, k: usize, p: usize) -> bool {
-        self.0.contains_key(&(k, p))
-    }
-}
+type Groups = std::collections::BTreeMap<(usize, usize), GroupBest>;
 
 /// Positions (into the sorted segment lengths `nds`) of the coarse stage: a geometric
 /// ladder of ratio [`COARSE_RATIO`] from the shortest to the longest, and the lengths
@@ -839,7 +833,7 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
     let mut groups = Groups::default();
     let mut lanes = 0usize;
     let mut evaluate = |groups: &mut Groups, kcs: &mut Vec<Option<KContext>>, want: Vec<(usize, usize)>| {
-        let want: Vec<(usize, usize)> = want.into_iter().filter(|&(k, p)| !groups.has(k, p)).collect();
+        let want: Vec<(usize, usize)> = want.into_iter().filter(|&(k, p)| !groups.contains_key(&(k, p))).collect();
         let mut ks: Vec<usize> = want.iter().map(|w| w.0).collect();
         ks.sort_unstable();
         ks.dedup();
@@ -848,7 +842,7 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
         let results = par_map(&want, |&(k, p)| best_of_group(s, kcs[k].as_ref().expect("ensured"), k, nds[p], &space.fdfs, goal, raw));
         lanes += want.len();
         for ((k, p), g) in want.into_iter().zip(results) {
-            groups.0.insert((k, p), g);
+            groups.insert((k, p), g);
         }
     };
     let rows_total = s.prep.n.saturating_sub(1).max(1);
@@ -865,7 +859,7 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
         for k in 0..nk {
             evaluate(&mut groups, &mut kcs, first.iter().map(|&p| (k, p)).collect());
             kcs[k] = None;
-            let best_of_k = groups.0.range((k, 0)..(k + 1, 0)).map(|(_, g)| g.value).fold(f64::INFINITY, f64::min);
+            let best_of_k = groups.range((k, 0)..(k + 1, 0)).map(|(_, g)| g.value).fold(f64::INFINITY, f64::min);
             by.push((best_of_k, k));
         }
         by.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -874,7 +868,7 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
     }
     evaluate(&mut groups, &mut kcs, ks.iter().flat_map(|&k| coarse.iter().map(move |&p| (k, p))).collect());
     let best_tie = |g: &GroupBest| g.rows.first().map(tie);
-    let any_finite = |groups: &Groups| groups.0.values().any(|g| g.value.is_finite());
+    let any_finite = |groups: &Groups| groups.values().any(|g| g.value.is_finite());
     if !any_finite(&groups) {
         // Nothing evaluated qualifies: make sure by evaluating every group.
         evaluate(&mut groups, &mut kcs, (0..nk).flat_map(|k| (0..len).map(move |p| (k, p))).collect());
@@ -882,9 +876,9 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
         // The best few evaluated groups, then rounds that evaluate new lengths on both
         // sides of each seed's current best, between it and its nearest evaluated
         // neighbours, until both neighbours are adjacent.
-        let mut ranked: Vec<(usize, usize)> = groups.0.iter().filter(|(_, g)| g.value.is_finite()).map(|(&kp, _)| kp).collect();
+        let mut ranked: Vec<(usize, usize)> = groups.iter().filter(|(_, g)| g.value.is_finite()).map(|(&kp, _)| kp).collect();
         let key = |groups: &Groups, k: usize, p: usize| {
-            let g = groups.0.get(&(k, p)).expect("evaluated");
+            let g = groups.get(&(k, p)).expect("evaluated");
             (g.value, best_tie(g))
         };
         ranked.sort_by(|a, b| {
@@ -895,8 +889,8 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
         loop {
             let mut want = Vec::new();
             for &(k, c) in &seeds {
-                let lo = groups.0.range((k, 0)..(k, c)).next_back().map(|(kp, _)| kp.1);
-                let hi = groups.0.range((k, c + 1)..(k + 1, 0)).next().map(|(kp, _)| kp.1);
+                let lo = groups.range((k, 0)..(k, c)).next_back().map(|(kp, _)| kp.1);
+                let hi = groups.range((k, c + 1)..(k + 1, 0)).next().map(|(kp, _)| kp.1);
                 // Unevaluated positions strictly between: (a, b) exclusive.
                 for (a, b) in [(lo.map_or(-1, |p| p as i64), c as i64), (c as i64, hi.map_or(len as i64, |p| p as i64))] {
                     let w = b - a - 1;
@@ -913,7 +907,7 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
             }
             want.sort_unstable();
             want.dedup();
-            want.retain(|&(k, p)| !groups.has(k, p));
+            want.retain(|&(k, p)| !groups.contains_key(&(k, p)));
             if want.is_empty() {
                 break;
             }
@@ -921,11 +915,11 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
             // Each seed moves to the best evaluated length between its neighbours.
             for seed in &mut seeds {
                 let (k, c) = *seed;
-                let lo = groups.0.range((k, 0)..(k, c)).next_back().map_or(c, |(kp, _)| kp.1);
-                let hi = groups.0.range((k, c + 1)..(k + 1, 0)).next().map_or(c, |(kp, _)| kp.1);
+                let lo = groups.range((k, 0)..(k, c)).next_back().map_or(c, |(kp, _)| kp.1);
+                let hi = groups.range((k, c + 1)..(k + 1, 0)).next().map_or(c, |(kp, _)| kp.1);
                 let mut best = c;
                 for p in lo..=hi {
-                    if !groups.has(k, p) {
+                    if !groups.contains_key(&(k, p)) {
                         continue;
                     }
                     let (kp, kb) = (key(&groups, k, p), key(&groups, k, best));
@@ -953,7 +947,7 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
     let mut refine_measured = 0usize;
     if nk > 1 && !matches!(goal, Goal::MinMerit { .. }) {
         kcs.iter_mut().for_each(|kc| *kc = None);
-        let mut feasible: Vec<(f64, usize, usize)> = groups.0.iter().filter(|(_, g)| g.value.is_finite()).map(|(&(k, p), g)| (g.value, k, p)).collect();
+        let mut feasible: Vec<(f64, usize, usize)> = groups.iter().filter(|(_, g)| g.value.is_finite()).map(|(&(k, p), g)| (g.value, k, p)).collect();
         feasible.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
         if let Some(&(best_value, kb, _)) = feasible.first() {
             let mut positions: Vec<usize> = feasible.iter().take(REFINE_SEEDS).map(|x| x.2).collect();
@@ -987,9 +981,9 @@ fn coarse_to_fine(s: &Searcher, space: &SearchSpace, goal: &Goal, start: Instant
     }
     let k_of = |k: usize| if k < nk { space.ks[k] } else { refined.as_ref().expect("a refined K").0 };
     let extra_groups: &[GroupBest] = refined.as_ref().map_or(&[], |r| &r.2);
-    let measured_groups: usize = groups.0.values().map(|g| g.measured).sum::<usize>() + refine_measured;
+    let measured_groups: usize = groups.values().map(|g| g.measured).sum::<usize>() + refine_measured;
     let mut measured = measured_groups;
-    let all: Vec<&GroupBest> = groups.0.values().chain(extra_groups).collect();
+    let all: Vec<&GroupBest> = groups.values().chain(extra_groups).collect();
     let fail = |all: &[&GroupBest]| -> EncodeError {
         match goal {
             Goal::MinMerit { max_ratio } => {
