@@ -224,6 +224,7 @@ impl CodecArgs {
                 memory_budget_bytes: self.memory_budget,
                 portability: self.portability(),
                 step_weights: codec::predictive::StepWeights::ForGoal,
+                step_allocation: codec::predictive::StepAllocation::PerColumn,
             };
             return Ok(Job { v1: self.v1_options()?, predictive: Some(p) });
         }

@@ -45,6 +45,7 @@ pub mod predictive;
 pub mod prep;
 pub mod search;
 pub mod sparsing;
+mod step_allocation;
 
 use sibap::format::{index_width, MAX_INDEX_BITS, VERSION_MINOR, VERSION_MINOR_MASKED_POSE};
 use sibap::{FileHeader, SibError, SibFile};
@@ -398,9 +399,22 @@ pub(crate) fn mask_pose_when_it_pays(mut h: FileHeader) -> FileHeader {
 /// Whether the predictive encoder masks `h`'s initial pose: it saves at least
 /// [`MIN_POSE_MASK_SAVING`] bytes (whatever `h.pose_masked` says now).
 pub fn pose_mask_pays(h: &FileHeader) -> bool {
-    let src = (h.source_dofs as usize).min(h.initial_pose.len());
-    let plus_zeros = h.initial_pose[..src].iter().filter(|v| v.to_bits() == 0).count();
-    (4 * plus_zeros).saturating_sub((h.source_dofs as usize).div_ceil(8)) >= MIN_POSE_MASK_SAVING
+    pose_mask_saving(h.source_dofs as usize, &h.initial_pose) >= MIN_POSE_MASK_SAVING
+}
+
+/// Bytes a masked layout of `pose` (the first `source_dofs` values) saves: 4 per
+/// `+0.0` value, less the `ceil(M/8)` bytes of the mask (0 when it saves nothing).
+fn pose_mask_saving(source_dofs: usize, pose: &[f32]) -> usize {
+    let src = source_dofs.min(pose.len());
+    let plus_zeros = pose[..src].iter().filter(|v| v.to_bits() == 0).count();
+    (4 * plus_zeros).saturating_sub(source_dofs.div_ceil(8))
+}
+
+/// Bytes the predictive encoder's header spends on the initial pose `pose`: `4M`, less
+/// what masking saves when it is masked ([`pose_mask_pays`]).
+pub(crate) fn initial_pose_bytes(source_dofs: usize, pose: &[f32]) -> usize {
+    let saving = pose_mask_saving(source_dofs, pose);
+    4 * source_dofs - if saving >= MIN_POSE_MASK_SAVING { saving } else { 0 }
 }
 
 /// The exact size of a file from its parts (spec section 10, plus the `skel` chunk):

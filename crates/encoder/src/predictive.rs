@@ -24,7 +24,7 @@ use super::{portable, skel_for_file, EncodeError, Encoded, Goal, LoopMode, Param
 use sibap::format::VERSION_MINOR_PREDICTIVE;
 use sibap::predictive::{frequency, step_of_code, symbol_of, ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT, PROB_BITS, SYMBOLS};
 use sibap::{FileHeader, Segment, SegmentBody, SibFile};
-use sibap_motion::metrics::{ErrorReport, Reference};
+use sibap_motion::metrics::{ErrorReport, Reference, Space};
 use sibap_motion::Motion;
 use std::time::Instant;
 
@@ -61,6 +61,24 @@ pub struct PredictiveOptions {
     pub portability: Portability,
     /// How the global step is shared out among the columns.
     pub step_weights: StepWeights,
+    /// Whether columns may get their own steps where the error splits by column.
+    pub step_allocation: StepAllocation,
+}
+
+/// Where the columns' steps come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub enum StepAllocation {
+    /// One global step `g`, column `j` quantized at `g / w_j` ([`StepWeights`]) with
+    /// the default dead zone, from the motion's own frame 0.
+    Global,
+    /// In angle space (no skeleton: DEF and max error are sums and maxima over
+    /// columns), each column's step, dead zone and initial value chosen for the
+    /// fewest bits under the bound (a Lagrangian over the columns, `docs/encoder.md`
+    /// section 12), kept when it is estimated smaller than [`StepAllocation::Global`];
+    /// with a skeleton, [`StepAllocation::Global`]. A fixed `global_step` always
+    /// means [`StepAllocation::Global`].
+    #[default]
+    PerColumn,
 }
 
 impl Default for PredictiveOptions {
@@ -73,6 +91,7 @@ impl Default for PredictiveOptions {
             memory_budget_bytes: super::DEFAULT_MEMORY_BUDGET,
             portability: Portability::DefaultLimits,
             step_weights: StepWeights::ForGoal,
+            step_allocation: StepAllocation::PerColumn,
         }
     }
 }
@@ -97,24 +116,36 @@ pub fn estimated_peak_bytes(motion: &Motion) -> u64 {
     total.min(u64::MAX as u128) as u64
 }
 
+/// How one coded column is quantized: the step (its `step_code`) and the rounding
+/// offset of the quantizer (`|q| = floor(|t| + 0.5 - dead_zone)`). The dead zone is
+/// the encoder's choice alone: the decoder sees only the residuals.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Quantizer {
+    pub step_code: u8,
+    pub dead_zone: f64,
+}
+
 /// One column of one segment, coded.
-struct CodedColumn {
-    coding: ColumnCoding,
-    residuals: Vec<i32>,
+pub(crate) struct CodedColumn {
+    pub coding: ColumnCoding,
+    pub residuals: Vec<i32>,
     /// Reconstructed values of the segment's rows.
-    recon: Vec<f32>,
+    pub recon: Vec<f32>,
+    /// Bits of the residuals under the chosen model (symbols and raw escape bits),
+    /// as the encoder estimates them (0 for model 0).
+    pub bits: f64,
 }
 
 /// Closed-loop quantization of `x` (the segment's rows of one column) from the
 /// decoder's value `start` before the first row.
-fn quantize(x: &[f32], start: f32, step: f32, predictor: Predictor) -> (Vec<i32>, Vec<f32>) {
+fn quantize(x: &[f32], start: f32, step: f32, predictor: Predictor, dead_zone: f64) -> (Vec<i32>, Vec<f32>) {
     let (mut p1, mut p2) = (start, start);
     let mut q_out = Vec::with_capacity(x.len());
     let mut recon = Vec::with_capacity(x.len());
     for &v in x {
         let p = predictor.predict(p1, p2);
         let t = (v as f64 - p as f64) / step as f64;
-        let q = t.signum() * (t.abs() + 0.5 - DEAD_ZONE).floor().max(0.0);
+        let q = t.signum() * (t.abs() + 0.5 - dead_zone).floor().max(0.0);
         let q = if q.is_finite() { q.clamp(-(MAX_ABS_RESIDUAL as f64), MAX_ABS_RESIDUAL as f64) as i32 } else { 0 };
         let r = p + q as f32 * step; // exactly the decoder's binary32 operations
         q_out.push(q);
@@ -158,11 +189,12 @@ fn best_model(counts: &[u32; SYMBOLS]) -> (u8, f64) {
 }
 
 /// Code one column of one segment: every predictor, the cheapest kept.
-fn code_column(x: &[f32], start: f32, step_code: u8) -> CodedColumn {
+pub(crate) fn code_column(x: &[f32], start: f32, quantizer: Quantizer) -> CodedColumn {
+    let step_code = quantizer.step_code;
     let step = step_of_code(step_code);
     let mut best: Option<(f64, CodedColumn)> = None;
     for predictor in Predictor::ALL {
-        let (residuals, recon) = quantize(x, start, step, predictor);
+        let (residuals, recon) = quantize(x, start, step, predictor, quantizer.dead_zone);
         let (counts, raw) = histogram(&residuals);
         let (model, bits) = if residuals.iter().all(|&q| q == 0) {
             (0, 0.0)
@@ -171,7 +203,7 @@ fn code_column(x: &[f32], start: f32, step_code: u8) -> CodedColumn {
             (id, bits + raw)
         };
         if best.as_ref().is_none_or(|b| bits < b.0) {
-            best = Some((bits, CodedColumn { coding: ColumnCoding { step_code, predictor, model }, residuals, recon }));
+            best = Some((bits, CodedColumn { coding: ColumnCoding { step_code, predictor, model }, residuals, recon, bits }));
         }
     }
     best.expect("three predictors").1
@@ -180,12 +212,20 @@ fn code_column(x: &[f32], start: f32, step_code: u8) -> CodedColumn {
 /// A whole coding at one global step: every segment's columns, and the reconstruction
 /// in the motion's layout.
 struct Coding {
+    /// The decoder's initial value of every coded column (frame 0): the motion's,
+    /// or +0.0 where the step allocation gave it up (`step_allocation`).
+    starts: Vec<f32>,
     /// Per segment: its row count and its columns.
     segments: Vec<(usize, Vec<CodedColumn>)>,
     decoded_motion: Vec<f32>,
 }
 
-fn code_all(prep: &Prepared, motion: &Motion, steps: &[u8], nd: usize) -> Coding {
+/// The motion's own frame 0 as every coded column's initial value.
+fn exact_starts(prep: &Prepared) -> Vec<f32> {
+    prep.cols.iter().map(|c| c[0]).collect()
+}
+
+fn code_all(prep: &Prepared, motion: &Motion, quantizers: &[Quantizer], starts: &[f32], nd: usize) -> Coding {
     let (n, m) = (prep.n, prep.m());
     let md = motion.dof_count();
     // Static columns keep frame 0's value, as the decoder's initial pose does.
@@ -196,14 +236,14 @@ fn code_all(prep: &Prepared, motion: &Motion, steps: &[u8], nd: usize) -> Coding
         }
     }
     let mut segments = Vec::new();
-    let mut last: Vec<f32> = prep.cols.iter().map(|c| c[0]).collect();
+    let mut last = starts.to_vec();
     for (j, &c) in prep.coded.iter().enumerate() {
-        decoded_motion[c] = prep.cols[j][0];
+        decoded_motion[c] = starts[j];
     }
     let mut first = 1;
     while first < n {
         let end = (first + nd).min(n);
-        let cols: Vec<CodedColumn> = (0..m).map(|j| code_column(&prep.cols[j][first..end], last[j], steps[j])).collect();
+        let cols: Vec<CodedColumn> = (0..m).map(|j| code_column(&prep.cols[j][first..end], last[j], quantizers[j])).collect();
         for (j, col) in cols.iter().enumerate() {
             last[j] = *col.recon.last().expect("a segment has rows");
             let c = prep.coded[j];
@@ -214,11 +254,60 @@ fn code_all(prep: &Prepared, motion: &Motion, steps: &[u8], nd: usize) -> Coding
         segments.push((end - first, cols));
         first = end;
     }
-    Coding { segments, decoded_motion }
+    Coding { starts: starts.to_vec(), segments, decoded_motion }
 }
 
-fn steps_for(weights: &[f64], g: f64) -> Vec<u8> {
-    weights.iter().map(|&s| code_of_step(g / s.max(1e-3))).collect()
+/// Summed error (over frames and columns) of the static columns, which keep frame 0's value.
+fn static_error(prep: &Prepared, motion: &Motion) -> f64 {
+    let md = motion.dof_count();
+    prep.static_columns.iter().map(|&c| (0..prep.n).map(|i| (f64::from(motion.values[i * md + c]) - f64::from(motion.values[c])).abs()).sum::<f64>()).sum()
+}
+
+/// Which coded columns go into the file. A column whose residuals are all 0 in every
+/// segment never leaves its initial value (each segment starts with P2 = P1, so every
+/// predictor then predicts P1, and `P1 + 0 * step` is P1): it decodes exactly as an
+/// uncoded DOF, which costs no `column_order` entry and no column parameters, so it
+/// is left out; the frames are the same bit for bit. Except from -0.0: `-0.0 + 0.0`
+/// is +0.0, so the coded column outputs +0.0 where an uncoded one keeps -0.0.
+fn kept_columns(coding: &Coding) -> Vec<bool> {
+    (0..coding.starts.len())
+        .map(|j| coding.starts[j].to_bits() == (-0.0f32).to_bits() || coding.segments.iter().any(|(_, cols)| cols[j].coding.model != 0))
+        .collect()
+}
+
+/// The header's initial pose `X[0]` (source DOF order) of a coding.
+fn initial_pose(prep: &Prepared, starts: &[f32]) -> Vec<f32> {
+    let mut pose = prep.initial_pose.clone();
+    for (&src, &v) in prep.column_order.iter().zip(starts) {
+        pose[src as usize] = v;
+    }
+    pose
+}
+
+/// Estimated bits of a coding where codings differ: every kept column's residual bits
+/// and fixed costs (3 parameter bytes per segment, 2 bytes of `column_order`), and
+/// the initial pose as the header will store it.
+fn coding_bits(prep: &Prepared, coding: &Coding) -> f64 {
+    let segments = coding.segments.len();
+    let kept = kept_columns(coding);
+    let columns: f64 = (0..prep.m())
+        .map(|j| {
+            let residual: f64 = coding.segments.iter().map(|(_, cols)| cols[j].bits).sum();
+            residual + if kept[j] { fixed_column_bits(segments) } else { 0.0 }
+        })
+        .sum();
+    columns + 8.0 * super::initial_pose_bytes(prep.source_dofs, &initial_pose(prep, &coding.starts)) as f64
+}
+
+/// Bits a kept column costs whatever its residuals: its 3-byte parameters in each of
+/// `segments` segments and its 2-byte `column_order` entry (spec 4, 5.3).
+pub(crate) fn fixed_column_bits(segments: usize) -> f64 {
+    (24 * segments + 16) as f64
+}
+
+/// The quantizers of global step `g`: column `j` gets step `g / w_j` and the default dead zone.
+fn steps_for(weights: &[f64], g: f64) -> Vec<Quantizer> {
+    weights.iter().map(|&s| Quantizer { step_code: code_of_step(g / s.max(1e-3)), dead_zone: DEAD_ZONE }).collect()
 }
 
 /// Most frames [`step_weights`] poses per DOF (evenly spaced over the clip): the
@@ -316,7 +405,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         Some(g) => g,
         None => {
             let meets = |lg: f64| {
-                let c = code_all(&prep, motion, &steps_for(&weights, lg.exp2()), nd);
+                let c = code_all(&prep, motion, &steps_for(&weights, lg.exp2()), &exact_starts(&prep), nd);
                 goal_value(goal, &reference.measure(&c.decoded_motion)) <= bound
             };
             // Coarse scan down from the largest step, then bisection. (Not bisection
@@ -343,19 +432,25 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         }
     };
     let steps = steps_for(&weights, g);
-    let coding = code_all(&prep, motion, &steps, nd);
-    let report = reference.measure(&coding.decoded_motion);
+    let mut coding = code_all(&prep, motion, &steps, &exact_starts(&prep), nd);
+    let mut report = reference.measure(&coding.decoded_motion);
+    // Without a skeleton, DEF and max error split by column, and per-column steps
+    // beat the global one (`step_allocation`). Kept only when it meets the goal as
+    // measured and is estimated smaller.
+    if reference.space() == Space::Angle && opts.global_step.is_none() && opts.step_allocation == StepAllocation::PerColumn {
+        let static_error = static_error(&prep, motion);
+        if let Some((quantizers, starts)) = super::step_allocation::allocate(&prep, nd, goal, bound, static_error, &steps) {
+            let candidate = code_all(&prep, motion, &quantizers, &starts, nd);
+            let r = reference.measure(&candidate.decoded_motion);
+            if goal_value(goal, &r) <= bound && coding_bits(&prep, &candidate) < coding_bits(&prep, &coding) {
+                (coding, report) = (candidate, r);
+            }
+        }
+    }
     // Memory: the reference (up to 16 bytes per value) is done with.
     drop(reference);
 
-    // A column whose residuals are all 0 in every segment never leaves its initial
-    // value (each segment starts with P2 = P1, so every predictor then predicts P1,
-    // and `P1 + 0 * step` is P1): it decodes exactly as an uncoded DOF, which costs no
-    // `column_order` entry and no column parameters. Such columns are left out of the
-    // file; the frames are the same bit for bit. Except from -0.0: `-0.0 + 0.0` is
-    // +0.0, so the coded column outputs +0.0 where an uncoded one keeps -0.0.
-    let kept: Vec<bool> =
-        (0..prep.m()).map(|j| prep.cols[j][0].to_bits() == (-0.0f32).to_bits() || coding.segments.iter().any(|(_, cols)| cols[j].coding.model != 0)).collect();
+    let kept = kept_columns(&coding);
     let column_order: Vec<u16> = prep.column_order.iter().zip(&kept).filter(|(_, &k)| k).map(|(&c, _)| c).collect();
     // Masked initial pose (SIB 1.2) when it is smaller; version 1.2 then covers mode 2.
     let header = super::mask_pose_when_it_pays(FileHeader {
@@ -369,12 +464,11 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         fdf: 0,
         segment_frames: nd as u16,
         column_order,
-        initial_pose: prep.initial_pose.clone(),
+        initial_pose: initial_pose(&prep, &coding.starts),
     });
     // Memory: each segment's columns are consumed as its file segment is built, so
     // the residuals exist once (file layout) and the reconstructions not at all.
-    let Coding { segments: coded_segments, decoded_motion } = coding;
-    let mut last: Vec<f32> = prep.cols.iter().map(|c| c[0]).collect();
+    let Coding { starts: mut last, segments: coded_segments, decoded_motion } = coding;
     let mut segments = Vec::with_capacity(coded_segments.len());
     let mut zeros = 0usize;
     for (s, (rows, all_cols)) in coded_segments.into_iter().enumerate() {

@@ -8,7 +8,7 @@ use sibap::format::{self, CodingMode, FileHeader, Profile};
 use sibap::predictive::{decode_residuals, encode_residuals, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
 use sibap::FrameRate;
 use sibap::{decode, DecoderOptions, ErrorCode, Event, Segment, SegmentBody, SibFile, StreamDecoder};
-use sibap_encoder::predictive::{encode_predictive, PredictiveOptions, StepWeights, DEFAULT_DEF_CM};
+use sibap_encoder::predictive::{encode_predictive, PredictiveOptions, StepAllocation, StepWeights, DEFAULT_DEF_CM};
 use sibap_encoder::{encode, EncodeOptions, Goal};
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -263,6 +263,98 @@ fn step_weights_do_not_change_angle_space_files() {
     assert_eq!(def.bytes, lever.bytes);
 }
 
+/// The demo walk without its skeleton (angle space), made uneven as BAP data is: a
+/// few columns still to within hundredths of a degree, one of them starting 0.02
+/// degrees from zero, and the busiest columns doubled.
+fn uneven_angle_motion(frames: usize) -> sibap_motion::Motion {
+    let mut motion = sibap_motion::demo::walk_frames(frames);
+    motion.skeleton = None;
+    let md = motion.dof_count();
+    for i in 0..frames {
+        let row = &mut motion.values[i * md..(i + 1) * md];
+        for (c, v) in row.iter_mut().enumerate() {
+            match c % 5 {
+                0 => *v *= 0.01,
+                1 => *v *= 2.0,
+                _ => {}
+            }
+        }
+        row[3] = 0.02 + 0.01 * (i as f32 * 0.3).sin();
+    }
+    motion
+}
+
+/// The error of a report in the goal's terms.
+fn goal_error(goal: Goal, r: &sibap_motion::metrics::ErrorReport) -> f64 {
+    match goal {
+        Goal::MaxDefCm(_) => r.def,
+        _ => r.max_error,
+    }
+}
+
+/// In angle space each column's error is its own, and the per-column allocation
+/// (`step_allocation`) gives files smaller than one global step at the same bound,
+/// under DEF and max-error bounds, tight and loose; they meet the bound, decode
+/// everywhere to the encoder's reconstruction, and have the layout's size.
+#[test]
+fn per_column_steps_are_smaller_in_angle_space_and_meet_the_bound() {
+    let motion = uneven_angle_motion(240);
+    for goal in [Goal::MaxDefCm(1.0), Goal::MaxDefCm(8.0), Goal::MaxErrorCm(0.25), Goal::MaxErrorCm(2.0)] {
+        let bound = match goal {
+            Goal::MaxDefCm(x) | Goal::MaxErrorCm(x) => x,
+            _ => unreachable!(),
+        };
+        let per = encode_predictive(&motion, &PredictiveOptions { goal: Some(goal), ..Default::default() }).unwrap();
+        let global =
+            encode_predictive(&motion, &PredictiveOptions { goal: Some(goal), step_allocation: StepAllocation::Global, ..Default::default() }).unwrap();
+        for out in [&per, &global] {
+            assert!(goal_error(goal, &out.report) <= bound, "{goal:?}: error {} over the bound", goal_error(goal, &out.report));
+            check_encoded(out);
+            assert_eq!(out.bytes.len(), size_from_layout(&out.file));
+        }
+        // Measured on a decode of the file, not only the encoder's own report.
+        let reference = sibap_motion::metrics::Reference::new(&motion).unwrap();
+        assert!(goal_error(goal, &reference.measure(&per.decoded_motion)) <= bound);
+        assert!(
+            (per.bytes.len() as f64) < 0.97 * global.bytes.len() as f64,
+            "{goal:?}: per-column {} bytes, global step {} bytes",
+            per.bytes.len(),
+            global.bytes.len()
+        );
+    }
+}
+
+/// Under a loose DEF bound, a column that starts 0.02 degrees from zero is started at
+/// +0.0, which a masked pose stores in no bytes: frame 0 then decodes to 0 for it,
+/// and its 0.02 degrees count in the DEF, which still meets the bound.
+#[test]
+fn a_start_near_zero_is_given_up_for_its_pose_bytes() {
+    let motion = uneven_angle_motion(240);
+    let goal = Goal::MaxDefCm(8.0);
+    let out = encode_predictive(&motion, &PredictiveOptions { goal: Some(goal), ..Default::default() }).unwrap();
+    let h = &out.file.header;
+    assert!(h.pose_masked);
+    assert_eq!(h.initial_pose[3].to_bits(), 0, "initial value of column 3: {}", h.initial_pose[3]);
+    assert_eq!(out.decoded[3].to_bits(), 0);
+    assert!(out.report.def <= 8.0);
+    // The global step keeps every start exact.
+    let global = encode_predictive(&motion, &PredictiveOptions { goal: Some(goal), step_allocation: StepAllocation::Global, ..Default::default() }).unwrap();
+    assert_eq!(global.file.header.initial_pose[3], motion.values[3]);
+}
+
+/// With a skeleton a DOF's error moves joints other DOFs move too, so the allocation
+/// is not used: the files are the global step's, byte for byte.
+#[test]
+fn per_column_steps_leave_position_space_files_alone() {
+    let motion = sibap_motion::demo::walk_frames(120);
+    for goal in [Goal::MaxDefCm(2.0), Goal::MaxErrorCm(0.5)] {
+        let per = encode_predictive(&motion, &PredictiveOptions { goal: Some(goal), ..Default::default() }).unwrap();
+        let global =
+            encode_predictive(&motion, &PredictiveOptions { goal: Some(goal), step_allocation: StepAllocation::Global, ..Default::default() }).unwrap();
+        assert_eq!(per.bytes, global.bytes, "{goal:?}");
+    }
+}
+
 #[test]
 fn anchors_and_short_segments_decode_identically() {
     let motion = sibap_motion::demo::walk_frames(200);
@@ -367,6 +459,44 @@ fn unencodable_residuals_are_refused_by_the_writer() {
     let one = vec![ColumnCoding { step_code: 128, predictor: Predictor::Previous, model: 5 }; 2];
     let err = small_file(one, vec![0.0; 2], vec![0, 1 << 24, 0, 0], 2).write().unwrap_err();
     assert_eq!(err.code, ErrorCode::BadField);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    /// Any angle-space motion (random walks of random speeds, some columns still,
+    /// some starting near zero) under any bound: the per-column file meets the bound
+    /// as measured on its decode, and decodes everywhere to the encoder's reconstruction.
+    #[test]
+    fn per_column_allocation_meets_any_bound(
+        frames in 2usize..80,
+        speeds in proptest::collection::vec(0.0f32..5.0, 1..8),
+        seed in any::<u64>(),
+        def_goal in any::<bool>(),
+        bound in 0.05f64..20.0,
+    ) {
+        let md = speeds.len();
+        let mut x = seed | 1;
+        let mut values = vec![0f32; frames * md];
+        for c in 0..md {
+            x ^= x << 13; x ^= x >> 7; x ^= x << 17;
+            let mut v = if x % 3 == 0 { (x % 100) as f32 * 1e-3 } else { (x % 9000) as f32 * 0.01 - 45.0 };
+            for i in 0..frames {
+                x ^= x << 13; x ^= x >> 7; x ^= x << 17;
+                v += speeds[c] * ((x % 2001) as f32 / 1000.0 - 1.0);
+                values[i * md + c] = v;
+            }
+        }
+        let mut motion = sibap_motion::demo::walk_frames(2);
+        motion.skeleton = None;
+        motion.dof_names = (0..md).map(|c| format!("d{c}")).collect();
+        motion.values = values;
+        let goal = if def_goal { Goal::MaxDefCm(bound) } else { Goal::MaxErrorCm(bound) };
+        let out = encode_predictive(&motion, &PredictiveOptions { goal: Some(goal), ..Default::default() }).unwrap();
+        let reference = sibap_motion::metrics::Reference::new(&motion).unwrap();
+        prop_assert!(goal_error(goal, &reference.measure(&out.decoded_motion)) <= bound);
+        check_encoded(&out);
+    }
 }
 
 proptest! {
