@@ -197,8 +197,10 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
     if major != VERSION_MAJOR {
         return err(ErrorCode::UnsupportedVersion, base, format!("version {major}.{minor} is not supported (this decoder reads 1.x)"));
     }
-    // Bit 7 is POSE_MASKED (SIB 1.2, R-HEAD-15); bits 0-6 are the profile (R-HEAD-2).
+    // Bit 7 is POSE_MASKED (SIB 1.2, R-HEAD-15), bit 6 COLUMNS_SORTED (SIB 1.3,
+    // R-HEAD-16); bits 0-5 are the profile (R-HEAD-2).
     let pose_masked = profile & POSE_MASKED != 0;
+    let columns_sorted = profile & COLUMNS_SORTED != 0;
     let profile = Profile::from_code(profile & PROFILE_BITS)
         .ok_or_else(|| SibError::new(ErrorCode::BadField, base + 2, format!("profile {} is not 0 or 1", profile & PROFILE_BITS)))?;
     if !(1..=MAX_INDEX_BITS).contains(&bits) {
@@ -236,8 +238,10 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
     }
     let (src_u, coded_u) = (src as usize, coded as usize);
     let mask_len = src_u.div_ceil(8);
+    // `O`: column_order's bytes, none when the columns are sorted (R-HEAD-16).
+    let order_len = column_order_len(coded_u, columns_sorted);
     // Where the pose_mask starts when POSE_MASKED is set (after column_order).
-    let pose_mask_at = HEAD_FIXED + mask_len + 2 * coded_u;
+    let pose_mask_at = HEAD_FIXED + mask_len + order_len;
     let expected = if pose_masked {
         // 4.1 step 12a: the pose mask must be present before its bits can say how
         // many values follow; 12b then checks the exact length.
@@ -247,9 +251,9 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
         }
         let pose_mask = &p[pose_mask_at..least];
         let stored = (0..src_u).filter(|&k| bit(pose_mask, k)).count();
-        masked_head_payload_len(src_u, coded_u, stored)
+        head_payload_len_of(src_u, coded_u, columns_sorted, Some(stored))
     } else {
-        head_payload_len(src_u, coded_u)
+        head_payload_len_of(src_u, coded_u, columns_sorted, None)
     };
     if p.len() != expected {
         return err(ErrorCode::BadLength, base, format!("HEAD payload is {} bytes, its fields say {expected}", p.len()));
@@ -266,7 +270,11 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
     let order_at = HEAD_FIXED + mask_len;
     let mut seen = vec![false; src_u];
     let mut column_order = Vec::with_capacity(coded_u);
-    for j in 0..coded_u {
+    if columns_sorted {
+        // The set bits, in increasing order (R-HEAD-16); steps 13-14 made them valid.
+        column_order.extend((0..src).filter(|&k| bit(mask, k as usize)));
+    }
+    for j in (0..coded_u).filter(|_| !columns_sorted) {
         let o = order_at + 2 * j;
         let k = u16::from_le_bytes([p[o], p[o + 1]]);
         let ku = k as usize;
@@ -276,7 +284,7 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
         seen[ku] = true;
         column_order.push(k);
     }
-    let pose_at = order_at + 2 * coded_u;
+    let pose_at = order_at + order_len;
     let initial_pose: Vec<f32> = if pose_masked {
         let pose_mask = &p[pose_at..pose_at + mask_len];
         if !padding_is_zero(pose_mask, src_u) {
@@ -305,6 +313,7 @@ pub(crate) fn parse_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHea
     Ok(FileHeader {
         version_minor: minor,
         profile,
+        columns_sorted,
         pose_masked,
         index_bits: bits,
         frame_rate: FrameRate::new(num, den),
@@ -775,7 +784,7 @@ impl Body {
             return err(ErrorCode::BadRowCount, base + 4, format!("row_count is {rows}, expected {want_rows}"));
         }
         let mode = CodingMode::from_code(mode).ok_or_else(|| {
-            SibError::new(ErrorCode::UnknownCodingMode, base + 6, format!("coding mode {mode} is not defined in SIB 1.2 (0 dense, 1 sparse, 2 predictive)"))
+            SibError::new(ErrorCode::UnknownCodingMode, base + 6, format!("coding mode {mode} is not defined in SIB 1.3 (0 dense, 1 sparse, 2 predictive)"))
         })?;
         if flags & !1 != 0 {
             return err(ErrorCode::BadField, base + 7, format!("segment flags {flags:#04x} set reserved bits"));

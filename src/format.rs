@@ -66,11 +66,16 @@ pub const VERSION_MINOR: u8 = 0;
 pub const VERSION_MINOR_PREDICTIVE: u8 = 1;
 /// The minor version a file with a masked initial pose (`POSE_MASKED`) declares: 1.2.
 pub const VERSION_MINOR_MASKED_POSE: u8 = 2;
+/// The minor version a file with sorted columns (`COLUMNS_SORTED`) declares: 1.3.
+pub const VERSION_MINOR_SORTED_COLUMNS: u8 = 3;
 /// Bit 7 of the `HEAD` `profile` byte (SIB 1.2, R-HEAD-15): `initial_pose` is stored as
-/// a `pose_mask` and the values of its set bits only. Bits 0-6 are the profile.
+/// a `pose_mask` and the values of its set bits only.
 pub const POSE_MASKED: u8 = 0x80;
-/// The bits of the `profile` byte that hold the profile itself (R-HEAD-2).
-pub const PROFILE_BITS: u8 = 0x7F;
+/// Bit 6 of the `HEAD` `profile` byte (SIB 1.3, R-HEAD-16): `column_order` is not
+/// stored; the coded columns are the `dof_mask`'s set bits in increasing order.
+pub const COLUMNS_SORTED: u8 = 0x40;
+/// The bits of the `profile` byte that hold the profile itself (R-HEAD-2): bits 0-5.
+pub const PROFILE_BITS: u8 = 0x3F;
 /// Largest index width in bits.
 pub const MAX_INDEX_BITS: u8 = 16;
 /// Source DOF limit of the MPEG-4 BAP profile.
@@ -133,10 +138,15 @@ impl CodingMode {
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct FileHeader {
     /// `version_minor`: 0 for SIB 1.0, 1 for a file with predictive segments, 2 for a
-    /// masked initial pose (any value is read, R-VER-1).
+    /// masked initial pose, 3 for sorted columns (any value is read, R-VER-1).
     pub version_minor: u8,
-    /// `profile` (R-HEAD-2): bits 0-6 of the `profile` byte.
+    /// `profile` (R-HEAD-2): bits 0-5 of the `profile` byte.
     pub profile: Profile,
+    /// Bit 6 of the `profile` byte (SIB 1.3, R-HEAD-16): `HEAD` leaves `column_order`
+    /// out, because it is the DOF mask's set bits in increasing order. Only the layout
+    /// changes: [`FileHeader::column_order`] always holds the order, and a writer
+    /// refuses the flag with an order that is not increasing.
+    pub columns_sorted: bool,
     /// Bit 7 of the `profile` byte (SIB 1.2, R-HEAD-15): `HEAD` stores the initial pose
     /// as `pose_mask` + the values of its set bits (a clear bit is `+0.0`). Only the
     /// layout changes: [`FileHeader::initial_pose`] always holds all `M` values.
@@ -187,9 +197,20 @@ impl FileHeader {
         }
         mask
     }
-    /// The `profile` byte as stored: the profile code, plus [`POSE_MASKED`] when set.
+    /// The `profile` byte as stored: the profile code, plus [`COLUMNS_SORTED`] and
+    /// [`POSE_MASKED`] when set.
     pub fn profile_byte(&self) -> u8 {
-        self.profile as u8 | if self.pose_masked { POSE_MASKED } else { 0 }
+        self.profile as u8 | if self.columns_sorted { COLUMNS_SORTED } else { 0 } | if self.pose_masked { POSE_MASKED } else { 0 }
+    }
+    /// `O`, the bytes `column_order` takes in `HEAD`: `2m`, or 0 with
+    /// [`FileHeader::columns_sorted`].
+    pub fn column_order_len(&self) -> usize {
+        column_order_len(self.coded_dofs(), self.columns_sorted)
+    }
+    /// Whether [`FileHeader::column_order`] is strictly increasing, the order
+    /// [`FileHeader::columns_sorted`] stands for (R-HEAD-16).
+    pub fn column_order_is_sorted(&self) -> bool {
+        self.column_order.windows(2).all(|w| w[0] < w[1])
     }
     /// The `pose_mask` bytes (`ceil(M/8)`) of a masked header: bit `k` set iff
     /// `initial_pose[k]` is not `+0.0` (bit for bit; `-0.0` is stored). Values past
@@ -208,14 +229,10 @@ impl FileHeader {
     pub fn stored_pose_values(&self) -> usize {
         self.initial_pose.iter().take(self.source_dofs as usize).filter(|v| v.to_bits() != 0).count()
     }
-    /// Payload length of `HEAD`: `24 + ceil(M/8) + 2m + 4M`, or with `POSE_MASKED`
-    /// `24 + 2·ceil(M/8) + 2m + 4p`.
+    /// Payload length of `HEAD`: `24 + ceil(M/8) + O + 4M`, or with `POSE_MASKED`
+    /// `24 + 2·ceil(M/8) + O + 4p` (`O` = [`FileHeader::column_order_len`]).
     pub fn head_payload_len(&self) -> usize {
-        if self.pose_masked {
-            masked_head_payload_len(self.source_dofs as usize, self.coded_dofs(), self.stored_pose_values())
-        } else {
-            head_payload_len(self.source_dofs as usize, self.coded_dofs())
-        }
+        head_payload_len_of(self.source_dofs as usize, self.coded_dofs(), self.columns_sorted, self.pose_masked.then(|| self.stored_pose_values()))
     }
     /// Whether the masked layout makes `HEAD` smaller for this initial pose:
     /// `ceil(M/8) < 4 × (number of +0.0 values)` (what an encoder SHOULD check before it
@@ -234,7 +251,7 @@ impl FileHeader {
             return None;
         }
         let mask_len = src.div_ceil(8);
-        let at = HEAD_FIXED + mask_len + 2 * self.coded_dofs();
+        let at = HEAD_FIXED + mask_len + self.column_order_len();
         if !self.pose_masked {
             return Some(at + 4 * k);
         }
@@ -269,16 +286,36 @@ pub fn segment_count(frame_count: u32, segment_frames: u16) -> usize {
 // (`F > m`) counts as 0 and a result past `usize::MAX` saturates, so they never
 // panic; for the values of a valid header they are exact.
 
-/// Payload length of `HEAD` (R-HEAD-13): `24 + ceil(M/8) + 2m + 4M`.
+/// Payload length of `HEAD` (R-HEAD-13) in the layout of SIB 1.1 (neither flag):
+/// `24 + ceil(M/8) + 2m + 4M`.
 pub fn head_payload_len(source_dofs: usize, coded_dofs: usize) -> usize {
-    sum(&[HEAD_FIXED, source_dofs.div_ceil(8), coded_dofs.saturating_mul(2), source_dofs.saturating_mul(4)])
+    head_payload_len_of(source_dofs, coded_dofs, false, None)
 }
 
-/// Payload length of a masked `HEAD` (R-HEAD-13, `POSE_MASKED` set):
-/// `24 + ceil(M/8) + 2m + ceil(M/8) + 4p`, `p` the number of stored initial values.
+/// Payload length of a masked `HEAD` (R-HEAD-13, `POSE_MASKED` set, `COLUMNS_SORTED`
+/// clear): `24 + ceil(M/8) + 2m + ceil(M/8) + 4p`, `p` the number of stored initial values.
 pub fn masked_head_payload_len(source_dofs: usize, coded_dofs: usize, stored: usize) -> usize {
+    head_payload_len_of(source_dofs, coded_dofs, false, Some(stored))
+}
+
+/// `O`, the bytes of `column_order` (R-HEAD-16): `2m`, or 0 with `COLUMNS_SORTED`.
+pub fn column_order_len(coded_dofs: usize, columns_sorted: bool) -> usize {
+    if columns_sorted {
+        0
+    } else {
+        coded_dofs.saturating_mul(2)
+    }
+}
+
+/// Payload length of `HEAD` in any layout (R-HEAD-13): `24 + ceil(M/8) + O + 4M`, or
+/// with a masked pose of `p = stored_pose` values `24 + ceil(M/8) + O + ceil(M/8) + 4p`.
+pub fn head_payload_len_of(source_dofs: usize, coded_dofs: usize, columns_sorted: bool, stored_pose: Option<usize>) -> usize {
     let mask = source_dofs.div_ceil(8);
-    sum(&[HEAD_FIXED, mask, coded_dofs.saturating_mul(2), mask, stored.saturating_mul(4)])
+    let order = column_order_len(coded_dofs, columns_sorted);
+    match stored_pose {
+        None => sum(&[HEAD_FIXED, mask, order, source_dofs.saturating_mul(4)]),
+        Some(p) => sum(&[HEAD_FIXED, mask, order, mask, p.saturating_mul(4)]),
+    }
 }
 
 /// Saturating sum.

@@ -65,6 +65,11 @@ pub struct HeaderSummary {
     /// files read as before.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub initial_values_stored: Option<usize>,
+    /// SIB 1.3 `COLUMNS_SORTED` (R-HEAD-16): `column_order` is not stored (it is the
+    /// increasing set bits of `dof_mask`). Left out of the JSON when false, so reports
+    /// of other files read as before.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "core::ops::Not::not"))]
+    pub columns_sorted: bool,
 }
 
 #[derive(Debug)]
@@ -113,7 +118,7 @@ pub struct SegmentSummary {
 /// payload starts at 16 and holds the whole pose mask): its set bits among the first M.
 fn stored_initial_values(h: &FileHeader, bytes: &[u8]) -> usize {
     let src = h.source_dofs as usize;
-    let at = 16 + HEAD_FIXED + src.div_ceil(8) + 2 * h.coded_dofs();
+    let at = 16 + HEAD_FIXED + src.div_ceil(8) + h.column_order_len();
     let mask = bytes.get(at..at + src.div_ceil(8)).unwrap_or(&[]);
     (0..src).filter(|&k| bit(mask, k)).count()
 }
@@ -136,6 +141,7 @@ fn header_summary(h: &FileHeader, bytes: &[u8]) -> HeaderSummary {
         column_order: h.column_order.clone(),
         uncoded_dofs: (0..h.source_dofs).filter(|k| !coded.contains(k)).collect(),
         initial_values_stored: h.pose_masked.then(|| stored_initial_values(h, bytes)),
+        columns_sorted: h.columns_sorted,
     }
 }
 

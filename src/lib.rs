@@ -3,8 +3,9 @@
 //! The format crate of SIB (`spec/SIB.md`), a compressed container for joint-angle
 //! streams (MPEG-4 body animation parameters, motion capture) built on the
 //! *BAP-Indexing* and *BAP-Sparsing* coding of Chattopadhyay, Bhandarkar and Li (IEEE
-//! Trans. Multimedia, 2007), with SIB 1.1's predictive segments and SIB 1.2's masked
-//! initial pose ([`FileHeader::pose_masked`]).
+//! Trans. Multimedia, 2007), with SIB 1.1's predictive segments, SIB 1.2's masked
+//! initial pose ([`FileHeader::pose_masked`]) and SIB 1.3's sorted columns
+//! ([`FileHeader::columns_sorted`]).
 //!
 //! This crate reads, checks and writes SIB bytes and nothing else: it knows no motion
 //! file format and holds no encoder (those are the workspace's `sibap-motion` and
@@ -123,7 +124,7 @@
 //! ```
 //! use sibap::{decode, DecoderOptions, FileHeader, FrameRate, Profile, Segment, SegmentBody, SibFile};
 //! let header = FileHeader {
-//!     version_minor: 0, profile: Profile::Generic, pose_masked: false, index_bits: 8,
+//!     version_minor: 0, profile: Profile::Generic, columns_sorted: false, pose_masked: false, index_bits: 8,
 //!     frame_rate: FrameRate::new(30, 1), frame_count: 3, source_dofs: 2,
 //!     fdf: 1, segment_frames: 2, column_order: vec![0, 1], initial_pose: vec![0.0, 10.0],
 //! };

@@ -333,6 +333,11 @@ impl SibFile {
         if h.pose_masked && h.initial_pose.len() != h.source_dofs as usize {
             return err(ErrorCode::BadLength, 0, format!("initial_pose has {} values for {} source DOFs", h.initial_pose.len(), h.source_dofs));
         }
+        // Sorted columns (R-HEAD-16) write no column order, so one that is not
+        // increasing would be read back as another: refuse it.
+        if h.columns_sorted && !h.column_order_is_sorted() {
+            return err(ErrorCode::BadDofMask, 0, "columns_sorted is set but column_order is not increasing");
+        }
         for (s, seg) in self.segments.iter().enumerate() {
             if let SegmentBody::Predictive { columns, residuals, .. } = &seg.body {
                 let expect = seg.rows as usize * columns.len();
@@ -507,7 +512,9 @@ fn head_payload(h: &FileHeader) -> Vec<u8> {
     };
     binrw_never_fails(fixed.write(&mut out));
     binrw_never_fails(h.dof_mask().write(&mut out));
-    binrw_never_fails(h.column_order.write_le(&mut out));
+    if !h.columns_sorted {
+        binrw_never_fails(h.column_order.write_le(&mut out));
+    }
     if h.pose_masked {
         // SIB 1.2 (R-HEAD-15): the mask of the values that are not +0.0 (bit for bit,
         // so a -0.0 is stored), then those values in increasing k.
@@ -605,9 +612,11 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
     if hf.version_major != VERSION_MAJOR {
         return err(ErrorCode::UnsupportedVersion, base, "unsupported major version");
     }
-    // The profile byte: bit 7 POSE_MASKED (R-HEAD-15), bits 0-6 the profile (R-HEAD-2).
+    // The profile byte: bit 7 POSE_MASKED (R-HEAD-15), bit 6 COLUMNS_SORTED
+    // (R-HEAD-16), bits 0-5 the profile (R-HEAD-2).
     let pose_masked = hf.profile >= 0x80;
-    let Some(profile) = Profile::from_code(hf.profile % 0x80) else { return err(ErrorCode::BadField, base + 2, "bad profile") };
+    let columns_sorted = (hf.profile / 0x40) % 2 == 1;
+    let Some(profile) = Profile::from_code(hf.profile % 0x40) else { return err(ErrorCode::BadField, base + 2, "bad profile") };
     if hf.index_bits == 0 || hf.index_bits > MAX_INDEX_BITS {
         return err(ErrorCode::BadField, base + 3, "bad index_bits");
     }
@@ -644,7 +653,9 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
     }
     let m = hf.coded_dofs as usize;
     let mask_len = src.div_ceil(8);
-    let values_from = HEAD_FIXED + 2 * mask_len + 2 * m;
+    // The column order's bytes: none when sorted (R-HEAD-16), else m u16.
+    let order_bytes = if columns_sorted { 0 } else { 2 * m };
+    let values_from = HEAD_FIXED + 2 * mask_len + order_bytes;
     // Masked (4.1 steps 12a, 12b): the pose mask must be there, then its first M bits
     // say how many values follow.
     let stored = if pose_masked {
@@ -660,7 +671,7 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
     };
     let want = match stored {
         Some(count) => values_from + 4 * count,
-        None => head_payload_len(src, m),
+        None => HEAD_FIXED + mask_len + order_bytes + 4 * src,
     };
     if p.len() != want {
         return err(ErrorCode::BadLength, base, "HEAD payload length does not match its fields");
@@ -672,8 +683,12 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
     if (0..src).filter(|&k| bit(mask, k)).count() != m {
         return err(ErrorCode::BadDofMask, base + 18, "coded_dofs differs from the dof_mask");
     }
-    let mut cur = IoCursor::new(&p[HEAD_FIXED + mask_len..]);
-    let order: Vec<u16> = binrw_never_fails(Vec::<u16>::read_options(&mut cur, binrw::Endian::Little, binrw::VecArgs { count: m, inner: () }));
+    let order: Vec<u16> = if columns_sorted {
+        (0..src).filter(|&k| bit(mask, k)).map(|k| k as u16).collect()
+    } else {
+        let mut cur = IoCursor::new(&p[HEAD_FIXED + mask_len..]);
+        binrw_never_fails(Vec::<u16>::read_options(&mut cur, binrw::Endian::Little, binrw::VecArgs { count: m, inner: () }))
+    };
     let mut used = vec![false; src];
     for (j, &k) in order.iter().enumerate() {
         let k = k as usize;
@@ -683,7 +698,7 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
         used[k] = true;
     }
     let initial_pose = match stored {
-        None => finite_run(p, HEAD_FIXED + mask_len + 2 * m, src, base, "initial_pose value")?,
+        None => finite_run(p, HEAD_FIXED + mask_len + order_bytes, src, base, "initial_pose value")?,
         Some(count) => {
             let pm = &p[values_from - mask_len..values_from];
             if !padding_is_zero(pm, src) {
@@ -698,6 +713,7 @@ fn read_head(p: &[u8], base: u64, limits: &Limits) -> Result<FileHeader, SibErro
     Ok(FileHeader {
         version_minor: hf.version_minor,
         profile,
+        columns_sorted,
         pose_masked,
         index_bits: hf.index_bits,
         frame_rate: FrameRate::new(hf.rate_num, hf.rate_den),

@@ -19,7 +19,7 @@ use crate::prelude::*;
 
 use crate::decoder::{list_chunks, ChunkInfo};
 use crate::error::SibError;
-use crate::format::{dense_payload_len, sparse_payload_len, FileHeader, MAX_INDEX_BITS, VERSION_MINOR_MASKED_POSE};
+use crate::format::{dense_payload_len, sparse_payload_len, FileHeader, MAX_INDEX_BITS, VERSION_MINOR_MASKED_POSE, VERSION_MINOR_SORTED_COLUMNS};
 use crate::model::{read_each, ModelVisit};
 use crate::{read_header, DecoderOptions, Event, Limits, Segment, SegmentBody, SibFile, StreamDecoder};
 
@@ -145,6 +145,11 @@ pub const ISSUE_CODES: &[(&str, Severity, &str)] = &[
         "W_MASKED_POSE_BEFORE_1_2",
         Severity::Warning,
         "a masked initial pose (POSE_MASKED, SIB 1.2) in a file that says version 1.0 or 1.1: a 1.1 decoder rejects it (spec 11: SHOULD set version_minor to 2)",
+    ),
+    (
+        "W_SORTED_COLUMNS_BEFORE_1_3",
+        Severity::Warning,
+        "sorted columns (COLUMNS_SORTED, SIB 1.3) in a file that says version 1.0, 1.1 or 1.2: a 1.2 decoder rejects it (spec 11: SHOULD set version_minor to 3)",
     ),
     ("I_SUBNORMAL_VALUES", Severity::Info, "the file stores subnormal values: a decoder that flushes subnormals to zero is not bit-exact"),
     ("I_DOFS_WITHOUT_CHANNEL", Severity::Info, "the skeleton names no channel for some source DOFs"),
@@ -387,6 +392,7 @@ fn placeholder_header() -> FileHeader {
     FileHeader {
         version_minor: 0,
         profile: crate::format::Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: crate::format::FrameRate::new(1, 1),
@@ -492,12 +498,23 @@ fn advise(bytes: &[u8], pass: &ModelPass, chunks: &[ChunkInfo], issues: &mut Vec
     let file = &pass.file;
     let h = &file.header;
     let head_at = chunks.first().map_or(8, |c| c.offset) + 8;
-    let (m, w) = (h.coded_dofs(), h.index_width());
+    let w = h.index_width();
     let src = h.source_dofs as usize;
     let mask_len = src.div_ceil(8);
 
-    if h.version_minor > VERSION_MINOR_MASKED_POSE {
-        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.2; it is read as 1.2", h.version_minor)));
+    if h.version_minor > VERSION_MINOR_SORTED_COLUMNS {
+        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.3; it is read as 1.3", h.version_minor)));
+    }
+    if h.columns_sorted && h.version_minor < VERSION_MINOR_SORTED_COLUMNS {
+        issues.push(issue(
+            "W_SORTED_COLUMNS_BEFORE_1_3",
+            Severity::Warning,
+            head_at + 1,
+            format!(
+                "the columns are sorted (profile bit 6, SIB 1.3) but the file says version 1.{}; a 1.0-1.2 decoder rejects it (set version_minor to 3)",
+                h.version_minor
+            ),
+        ));
     }
     if h.pose_masked && h.version_minor < VERSION_MINOR_MASKED_POSE {
         issues.push(issue(
@@ -528,7 +545,7 @@ fn advise(bytes: &[u8], pass: &ModelPass, chunks: &[ChunkInfo], issues: &mut Vec
                 "I_UNKNOWN_ANCILLARY_CHUNK",
                 Severity::Info,
                 c.offset,
-                format!("ancillary chunk `{}` ({} bytes) is not defined by SIB 1.2 and was skipped", c.chunk_type, c.length),
+                format!("ancillary chunk `{}` ({} bytes) is not defined by SIB 1.3 and was skipped", c.chunk_type, c.length),
             ));
         }
     }
@@ -559,7 +576,7 @@ fn advise(bytes: &[u8], pass: &ModelPass, chunks: &[ChunkInfo], issues: &mut Vec
     // Subnormal values stored anywhere. (A subnormal is never +0.0, so in a masked
     // pose it is stored, after the values of the set bits before it: the offset is
     // counted from the file's own pose_mask, which may also mark +0.0 values.)
-    let pose_at = head_at + 24 + mask_len as u64 + 2 * m as u64;
+    let pose_at = head_at + 24 + mask_len as u64 + h.column_order_len() as u64;
     let is_sub = |v: &f32| v.is_subnormal();
     let value_at = |k: usize| -> u64 {
         if !h.pose_masked {

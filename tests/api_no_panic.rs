@@ -15,6 +15,7 @@ fn header(source_dofs: u16, column_order: Vec<u16>, fdf: u16) -> FileHeader {
     FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),
@@ -210,6 +211,7 @@ fn model() -> impl Strategy<Value = SibFile> {
                 version_minor: 1,
                 profile: Profile::from_code(profile).unwrap_or(Profile::Generic),
                 // Profile code 2 (no profile) stands for a masked pose of either length.
+                columns_sorted: false,
                 pose_masked: profile == 2,
                 index_bits,
                 frame_rate: FrameRate::new(30, 1),

@@ -76,6 +76,7 @@ fn sample() -> SibFile {
     let header = FileHeader {
         version_minor: 0,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),
@@ -532,6 +533,7 @@ fn header_of(n: u32, src: u16, coded: u16, fdf: u16, nd: u16, bits: u8) -> FileH
     FileHeader {
         version_minor: 0,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: bits,
         frame_rate: FrameRate::new(30, 1),

@@ -299,6 +299,7 @@ fn segments_past_the_residual_cache_decode_exactly() {
     let header = FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),

@@ -59,6 +59,7 @@ fn bap_file(masked: bool) -> SibFile {
     let header = FileHeader {
         version_minor: if masked { format::VERSION_MINOR_MASKED_POSE } else { 0 },
         profile: Profile::Mpeg4Bap,
+        columns_sorted: false,
         pose_masked: masked,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),
@@ -287,7 +288,8 @@ fn arbitrary_models_masked_decode_as_unmasked() {
         let masked = model.write().expect("masking a valid model keeps it valid");
         let want = agreed(&plain);
         assert_eq!(agreed(&masked), want, "seed {seed}");
-        let expect_len = format::masked_head_payload_len(model.header.source_dofs as usize, model.header.coded_dofs(), model.header.stored_pose_values());
+        let h = &model.header;
+        let expect_len = format::head_payload_len_of(h.source_dofs as usize, h.coded_dofs(), h.columns_sorted, Some(h.stored_pose_values()));
         assert_eq!(u32::from_le_bytes(masked[8..12].try_into().unwrap()) as usize, expect_len);
         checked += 1;
     }

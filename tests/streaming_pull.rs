@@ -303,6 +303,7 @@ fn long_segment_file(sparse: bool) -> Vec<u8> {
     let header = FileHeader {
         version_minor: 0,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),

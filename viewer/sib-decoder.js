@@ -1,4 +1,4 @@
-// SIB 1.2 decoder in plain JavaScript, written from spec/SIB.md (with the Rust
+// SIB 1.3 decoder in plain JavaScript, written from spec/SIB.md (with the Rust
 // reference, src/container/*.rs, as the tie-breaker). One file, no dependencies, so
 // that `sibap view` can inline it into a self-contained page and Node can run it
 // over the conformance suite (viewer/sib-decode-cli.js).
@@ -188,8 +188,9 @@
   function parseHead(b, dv, base, len, limits) {
     if (len < HEAD_FIXED) fail('BAD_LENGTH', base, 'HEAD payload is ' + len + ' bytes, at least 24 needed');
     const major = b[base], minor = b[base + 1], profileByte = b[base + 2], bits = b[base + 3];
-    // Bit 7 of the profile byte is POSE_MASKED (SIB 1.2, R-HEAD-15); bits 0-6 the profile.
-    const poseMasked = (profileByte & 0x80) !== 0, profile = profileByte & 0x7f;
+    // Bit 7 of the profile byte is POSE_MASKED (SIB 1.2, R-HEAD-15), bit 6
+    // COLUMNS_SORTED (SIB 1.3, R-HEAD-16); bits 0-5 the profile.
+    const poseMasked = (profileByte & 0x80) !== 0, columnsSorted = (profileByte & 0x40) !== 0, profile = profileByte & 0x3f;
     const num = u32(b, base + 4), den = u32(b, base + 8), n = u32(b, base + 12);
     const M = u16(b, base + 16), m = u16(b, base + 18), F = u16(b, base + 20), nd = u16(b, base + 22);
     if (major !== 1) fail('UNSUPPORTED_VERSION', base, 'version ' + major + '.' + minor + ' is not supported (this decoder reads 1.x)');
@@ -206,12 +207,14 @@
     if (F > m) fail('BAD_FIELD', base + 20, 'fdf ' + F + ' exceeds coded_dofs ' + m);
     if (nd === 0) fail('BAD_FIELD', base + 22, 'segment_frames must be at least 1');
     const maskLen = (M + 7) >> 3;
+    // O: the bytes of column_order, none with sorted columns.
+    const orderLen = columnsSorted ? 0 : 2 * m;
     // Masked: the pose mask must be present (step 12a) before its first M bits give
     // p, the number of stored values (12b).
-    const poseMaskAt = base + HEAD_FIXED + maskLen + 2 * m;
-    let want = HEAD_FIXED + maskLen + 2 * m + 4 * M;
+    const poseMaskAt = base + HEAD_FIXED + maskLen + orderLen;
+    let want = HEAD_FIXED + maskLen + orderLen + 4 * M;
     if (poseMasked) {
-      const least = HEAD_FIXED + 2 * maskLen + 2 * m;
+      const least = HEAD_FIXED + 2 * maskLen + orderLen;
       if (len < least) fail('BAD_LENGTH', base, 'HEAD payload is ' + len + ' bytes, its fields and pose_mask need at least ' + least);
       let p = 0;
       for (let k = 0; k < M; k++) p += (b[poseMaskAt + (k >> 3)] >> (k & 7)) & 1;
@@ -227,7 +230,11 @@
     const orderAt = maskAt + maskLen;
     const seen = new Uint8Array(M);
     const columnOrder = new Uint16Array(m);
-    for (let j = 0; j < m; j++) {
+    if (columnsSorted) {
+      // The dof_mask's set bits in increasing order (steps 13-14 made them valid).
+      for (let k = 0, j = 0; k < M; k++) if ((b[maskAt + (k >> 3)] >> (k & 7)) & 1) columnOrder[j++] = k;
+    }
+    for (let j = 0; j < m && !columnsSorted; j++) {
       const at = orderAt + 2 * j;
       const k = u16(b, at);
       if (k >= M || ((b[maskAt + (k >> 3)] >> (k & 7)) & 1) === 0 || seen[k]) {
@@ -236,7 +243,7 @@
       seen[k] = 1;
       columnOrder[j] = k;
     }
-    const poseAt = orderAt + 2 * m;
+    const poseAt = orderAt + orderLen;
     const initialPose = new Float32Array(M); // +0.0 where a masked pose stores nothing
     if (poseMasked) {
       if (M % 8 !== 0 && b[poseMaskAt + maskLen - 1] >> (M % 8) !== 0) fail('BAD_DOF_MASK', poseMaskAt, 'pose_mask padding bits are not zero');
@@ -260,6 +267,7 @@
       version_minor: minor,
       profile,
       pose_masked: poseMasked,
+      columns_sorted: columnsSorted,
       index_bits: bits,
       rate_num: num,
       rate_den: den,
@@ -509,7 +517,7 @@
     }
     const wantRows = Math.min(nd, n - firstFrame);
     if (rows !== wantRows) fail('BAD_ROW_COUNT', base + 4, 'row_count is ' + rows + ', expected ' + wantRows);
-    if (mode > 2) fail('UNKNOWN_CODING_MODE', base + 6, 'coding mode ' + mode + ' is not defined in SIB 1.2 (0 dense, 1 sparse, 2 predictive)');
+    if (mode > 2) fail('UNKNOWN_CODING_MODE', base + 6, 'coding mode ' + mode + ' is not defined in SIB 1.3 (0 dense, 1 sparse, 2 predictive)');
     if ((flags & ~1) !== 0) fail('BAD_FIELD', base + 7, 'segment flags set reserved bits');
     if (L > 2 ** h.index_bits) fail('BAD_TABLE_LEN', base + 8, 'table_len ' + L + ' exceeds 2^' + h.index_bits);
     if (mode === 2 && L !== 0) fail('BAD_TABLE_LEN', base + 8, 'a predictive segment has no table; table_len is ' + L + ', must be 0');

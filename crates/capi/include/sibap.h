@@ -57,7 +57,7 @@ typedef struct SibapReport SibapReport;
 typedef struct {
   // Format major version (1).
   uint8_t version_major;
-  // Format minor version (0; 1 for files with predictive segments; 2 for a masked initial pose, SIB 1.2). Any value is read.
+  // Format minor version (0; 1 for files with predictive segments; 2 for a masked initial pose, SIB 1.2; 3 for sorted columns, SIB 1.3). Any value is read.
   uint8_t version_minor;
   // 0 = generic, 1 = MPEG-4 BAP.
   uint8_t profile;

@@ -90,7 +90,7 @@ pub struct SibapError {
 pub struct SibapHeader {
     /// Format major version (1).
     pub version_major: u8,
-    /// Format minor version (0; 1 for files with predictive segments; 2 for a masked initial pose, SIB 1.2). Any value is read.
+    /// Format minor version (0; 1 for files with predictive segments; 2 for a masked initial pose, SIB 1.2; 3 for sorted columns, SIB 1.3). Any value is read.
     pub version_minor: u8,
     /// 0 = generic, 1 = MPEG-4 BAP.
     pub profile: u8,

@@ -305,6 +305,9 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
             if let Some(p) = h.initial_values_stored {
                 println!("masked initial pose (SIB 1.2): {p} of {} initial values stored, the others +0.0", h.source_dofs);
             }
+            if h.columns_sorted {
+                println!("sorted columns (SIB 1.3): no column_order stored, the coded DOFs in increasing order");
+            }
         }
         if let Some(s) = &r.skeleton {
             println!("skeleton: {:?}, {} joints, cm per unit {:?}, {}", s.convention, s.joints, s.cm_per_unit, if s.degrees { "degrees" } else { "radians" });

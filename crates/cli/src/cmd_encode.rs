@@ -163,20 +163,22 @@ impl Job {
     }
     fn format_name(&self) -> &'static str {
         if self.predictive.is_some() {
-            "SIB 1.1 (predictive segments; needs a SIB 1.1 decoder, 1.2 where the initial pose is masked)"
+            "SIB 1.1 (predictive segments; needs a SIB 1.1 decoder, 1.2 or 1.3 where the header is compact)"
         } else {
             "SIB 1.0 (the paper's index tables and sparsing; every SIB decoder)"
         }
     }
-    /// The format of one encoding: as [`Job::format_name`], but SIB 1.2 when the
-    /// encoder masked the initial pose (spec 4, R-HEAD-15), which a 1.0 or 1.1
-    /// decoder rejects.
+    /// The format of one encoding: as [`Job::format_name`], but SIB 1.3 when the
+    /// encoder sorted the columns (spec 4, R-HEAD-16) and SIB 1.2 when it only masked
+    /// the initial pose (R-HEAD-15), which older decoders reject.
     fn format_of(&self, e: &Encoded) -> &'static str {
-        // Only the predictive encoder masks (the v1.0 one keeps SIB 1.0).
-        if e.file.header.pose_masked {
-            "SIB 1.2 (predictive segments, masked initial pose; needs a SIB 1.2 decoder)"
-        } else {
-            self.format_name()
+        // Only the predictive encoder uses them (the v1.0 one keeps SIB 1.0).
+        let h = &e.file.header;
+        match (h.columns_sorted, h.pose_masked) {
+            (true, true) => "SIB 1.3 (predictive segments, sorted columns, masked initial pose; needs a SIB 1.3 decoder)",
+            (true, false) => "SIB 1.3 (predictive segments, sorted columns; needs a SIB 1.3 decoder)",
+            (false, true) => "SIB 1.2 (predictive segments, masked initial pose; needs a SIB 1.2 decoder)",
+            (false, false) => self.format_name(),
         }
     }
 }

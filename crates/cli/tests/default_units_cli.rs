@@ -80,11 +80,11 @@ fn measured_max_error(motion: &sibap_motion::Motion, sib: &Path) -> f64 {
     Reference::new(motion).unwrap().measure(&d.frames).max_error
 }
 
-/// The format the default encoder reports: SIB 1.1 predictive, or SIB 1.2 when it
-/// masked the initial pose.
+/// The format the default encoder reports: SIB 1.1 predictive, SIB 1.2 when it
+/// masked the initial pose, SIB 1.3 when it sorted the columns.
 fn predictive_format(f: &serde_json::Value) -> bool {
     let f = f.as_str().unwrap_or("");
-    f.contains("predictive") && (f.starts_with("SIB 1.1") || f.starts_with("SIB 1.2"))
+    f.contains("predictive") && ["SIB 1.1", "SIB 1.2", "SIB 1.3"].iter().any(|v| f.starts_with(v))
 }
 
 #[test]

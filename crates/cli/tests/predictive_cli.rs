@@ -19,9 +19,10 @@ fn cli_demo_and_encode_write_predictive_files() {
     let bytes = std::fs::read(&out_file).unwrap();
     assert!(text.contains(&format!("size      {} bytes", bytes.len())), "{text}");
     let d = decode(&bytes, DecoderOptions::default()).unwrap();
-    // SIB 1.1, or 1.2 when the encoder masked the initial pose (the demo walk's has
-    // enough +0.0 values).
-    assert_eq!(d.header.version_minor, if d.header.pose_masked { 2 } else { 1 });
+    // SIB 1.1, or 1.3 when the encoder sorted the columns, 1.2 when it only masked
+    // the initial pose. The demo walk's 40-odd coded DOFs are sorted (80-odd bytes).
+    assert!(d.header.columns_sorted);
+    assert_eq!(d.header.version_minor, 3);
     // Options that mean nothing for predictive segments are refused, in one line.
     for bad in [&["demo", "--predictive", "--max-ratio", "1"][..], &["demo", "--predictive", "--fdf", "3"], &["demo", "--predictive", "--bits", "4"]] {
         let o = sibap().args(bad).output().unwrap();

@@ -25,6 +25,7 @@ fn anchored_file() -> Vec<u8> {
     let header = FileHeader {
         version_minor: 0,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),

@@ -47,7 +47,7 @@ pub mod search;
 pub mod sparsing;
 mod step_allocation;
 
-use sibap::format::{index_width, MAX_INDEX_BITS, VERSION_MINOR, VERSION_MINOR_MASKED_POSE};
+use sibap::format::{index_width, MAX_INDEX_BITS, VERSION_MINOR, VERSION_MINOR_MASKED_POSE, VERSION_MINOR_SORTED_COLUMNS};
 use sibap::{FileHeader, SibError, SibFile};
 use sibap_motion::kinematics;
 use sibap_motion::metrics::ErrorReport;
@@ -358,12 +358,13 @@ fn unique_joint_names(joints: &mut [sibap::skel::Joint]) -> Vec<(usize, String, 
     renamed
 }
 
-/// The v1.0 encoder's `HEAD`: never a masked pose, so that its files stay readable by
-/// every SIB decoder (1.0 and later; the point of `--v1`).
+/// The v1.0 encoder's `HEAD`: never a masked pose or sorted columns, so that its files
+/// stay readable by every SIB decoder (1.0 and later; the point of `--v1`).
 fn header(motion: &Motion, prep: &prep::Prepared, bits: u8, fdf: u16, nd: u16) -> FileHeader {
     FileHeader {
         version_minor: VERSION_MINOR,
         profile: prep.profile,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: bits,
         frame_rate: bridge::frame_rate_to_file(motion.frame_rate),
@@ -376,30 +377,50 @@ fn header(motion: &Motion, prep: &prep::Prepared, bits: u8, fdf: u16, nd: u16) -
     }
 }
 
-/// The least a masked initial pose must save for the predictive encoder to use it:
-/// below this, a file 1.1 readers can still read is worth more than the bytes
-/// (a BAP-profile gesture saves 640-681 bytes; a motion-capture skeleton whose pose
-/// has a few zeros, a handful).
-pub const MIN_POSE_MASK_SAVING: usize = 64;
+/// The least the compact `HEAD` layouts (SIB 1.2's masked initial pose, SIB 1.3's
+/// sorted columns) must save together for the predictive encoder to use them: below
+/// this, a file that 1.1 readers can still read is worth more than the bytes. (A BAP
+/// gesture saves 640-780 bytes; a motion-capture clip of 40-60 coded DOFs 80-120 bytes
+/// of `column_order`, and a few more when its pose has zeros; a motion of fewer than
+/// 32 coded DOFs and few zeros stays SIB 1.1.)
+pub const MIN_LAYOUT_SAVING: usize = 64;
 
-/// `h` with the SIB 1.2 masked initial pose (spec 4, R-HEAD-15) when that saves at
-/// least [`MIN_POSE_MASK_SAVING`] bytes: the mask costs `ceil(M/8)` bytes and saves 4
-/// per `+0.0` value (a `-0.0` is stored, since a clear bit means `+0.0`). Then
-/// `version_minor` is 2 ([ENC-3]), so a 1.1 reader's `BAD_FIELD` at `profile` comes
-/// with a version that explains it; otherwise the header is left as it is.
-pub(crate) fn mask_pose_when_it_pays(mut h: FileHeader) -> FileHeader {
-    h.pose_masked = false;
-    if pose_mask_pays(&h) {
-        h.pose_masked = true;
+/// Which compact `HEAD` layouts a file uses (spec 4).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HeadLayout {
+    /// SIB 1.2 `POSE_MASKED` (R-HEAD-15).
+    pub pose_masked: bool,
+    /// SIB 1.3 `COLUMNS_SORTED` (R-HEAD-16).
+    pub columns_sorted: bool,
+}
+
+/// The layout the predictive encoder gives a `HEAD` of `source_dofs` source DOFs,
+/// initial pose `pose` and `coded_dofs` coded columns (which it can always sort: its
+/// files have no float columns). When masking (`4` bytes per `+0.0` value, less the
+/// `ceil(M/8)`-byte mask) and sorting (`2m` bytes of `column_order`) save
+/// [`MIN_LAYOUT_SAVING`] bytes together, each that saves anything is used; else neither.
+pub fn predictive_head_layout(source_dofs: usize, pose: &[f32], coded_dofs: usize) -> HeadLayout {
+    let (mask, sort) = (pose_mask_saving(source_dofs, pose), 2 * coded_dofs);
+    if mask + sort >= MIN_LAYOUT_SAVING {
+        HeadLayout { pose_masked: mask > 0, columns_sorted: sort > 0 }
+    } else {
+        HeadLayout::default()
+    }
+}
+
+/// `h` in `layout`, with the `version_minor` it then needs ([ENC-3]): 3 with sorted
+/// columns, 2 with a masked pose only, else as it was; a reader too old for the
+/// layout then fails with `BAD_FIELD` at `profile`, and the version explains why.
+/// `h.column_order` must already be increasing when `layout` sorts.
+pub(crate) fn with_head_layout(mut h: FileHeader, layout: HeadLayout) -> FileHeader {
+    h.pose_masked = layout.pose_masked;
+    h.columns_sorted = layout.columns_sorted;
+    if layout.columns_sorted {
+        h.version_minor = VERSION_MINOR_SORTED_COLUMNS;
+    } else if layout.pose_masked {
         h.version_minor = VERSION_MINOR_MASKED_POSE;
     }
     h
-}
-
-/// Whether the predictive encoder masks `h`'s initial pose: it saves at least
-/// [`MIN_POSE_MASK_SAVING`] bytes (whatever `h.pose_masked` says now).
-pub fn pose_mask_pays(h: &FileHeader) -> bool {
-    pose_mask_saving(h.source_dofs as usize, &h.initial_pose) >= MIN_POSE_MASK_SAVING
 }
 
 /// Bytes a masked layout of `pose` (the first `source_dofs` values) saves: 4 per
@@ -410,11 +431,13 @@ fn pose_mask_saving(source_dofs: usize, pose: &[f32]) -> usize {
     (4 * plus_zeros).saturating_sub(source_dofs.div_ceil(8))
 }
 
-/// Bytes the predictive encoder's header spends on the initial pose `pose`: `4M`, less
-/// what masking saves when it is masked ([`pose_mask_pays`]).
-pub(crate) fn initial_pose_bytes(source_dofs: usize, pose: &[f32]) -> usize {
-    let saving = pose_mask_saving(source_dofs, pose);
-    4 * source_dofs - if saving >= MIN_POSE_MASK_SAVING { saving } else { 0 }
+/// Bytes the predictive encoder's `HEAD` spends on `column_order` and the initial
+/// pose, in the layout it would choose for them.
+pub(crate) fn predictive_head_variable_bytes(source_dofs: usize, pose: &[f32], coded_dofs: usize) -> usize {
+    let layout = predictive_head_layout(source_dofs, pose, coded_dofs);
+    let order = if layout.columns_sorted { 0 } else { 2 * coded_dofs };
+    let pose_bytes = 4 * source_dofs - if layout.pose_masked { pose_mask_saving(source_dofs, pose) } else { 0 };
+    order + pose_bytes
 }
 
 /// The exact size of a file from its parts (spec section 10, plus the `skel` chunk):

@@ -285,8 +285,8 @@ fn initial_pose(prep: &Prepared, starts: &[f32]) -> Vec<f32> {
 }
 
 /// Estimated bits of a coding where codings differ: every kept column's residual bits
-/// and fixed costs (3 parameter bytes per segment, 2 bytes of `column_order`), and
-/// the initial pose as the header will store it.
+/// and parameters (3 bytes per segment), and `column_order` and the initial pose as
+/// the header will store them.
 fn coding_bits(prep: &Prepared, coding: &Coding) -> f64 {
     let segments = coding.segments.len();
     let kept = kept_columns(coding);
@@ -296,13 +296,15 @@ fn coding_bits(prep: &Prepared, coding: &Coding) -> f64 {
             residual + if kept[j] { fixed_column_bits(segments) } else { 0.0 }
         })
         .sum();
-    columns + 8.0 * super::initial_pose_bytes(prep.source_dofs, &initial_pose(prep, &coding.starts)) as f64
+    let head = super::predictive_head_variable_bytes(prep.source_dofs, &initial_pose(prep, &coding.starts), kept.iter().filter(|&&k| k).count());
+    columns + 8.0 * head as f64
 }
 
 /// Bits a kept column costs whatever its residuals: its 3-byte parameters in each of
-/// `segments` segments and its 2-byte `column_order` entry (spec 4, 5.3).
+/// `segments` segments (spec 5.3). (Its `column_order` entry, 2 bytes unless the
+/// columns are sorted, is counted with the header.)
 pub(crate) fn fixed_column_bits(segments: usize) -> f64 {
-    (24 * segments + 16) as f64
+    (24 * segments) as f64
 }
 
 /// The quantizers of global step `g`: column `j` gets step `g / w_j` and the default dead zone.
@@ -451,21 +453,34 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     drop(reference);
 
     let kept = kept_columns(&coding);
-    let column_order: Vec<u16> = prep.column_order.iter().zip(&kept).filter(|(_, &k)| k).map(|(&c, _)| c).collect();
-    // Masked initial pose (SIB 1.2) when it is smaller; version 1.2 then covers mode 2.
-    let header = super::mask_pose_when_it_pays(FileHeader {
-        version_minor: VERSION_MINOR_PREDICTIVE,
-        profile: prep.profile,
-        pose_masked: false,
-        index_bits: 8,
-        frame_rate: super::bridge::frame_rate_to_file(motion.frame_rate),
-        frame_count: prep.n as u32,
-        source_dofs: prep.source_dofs as u16,
-        fdf: 0,
-        segment_frames: nd as u16,
-        column_order,
-        initial_pose: initial_pose(&prep, &coding.starts),
-    });
+    let pose = initial_pose(&prep, &coding.starts);
+    // The compact layouts (SIB 1.2 masked pose, SIB 1.3 sorted columns) when they
+    // save enough; their version then covers mode 2. The file's columns are the kept
+    // ones, sorted by source DOF when the layout says so: with no float columns each
+    // column decodes on its own, so their order changes no frame.
+    let mut file_columns: Vec<usize> = (0..prep.m()).filter(|&j| kept[j]).collect();
+    let layout = super::predictive_head_layout(prep.source_dofs, &pose, file_columns.len());
+    if layout.columns_sorted {
+        file_columns.sort_by_key(|&j| prep.column_order[j]);
+    }
+    let column_order: Vec<u16> = file_columns.iter().map(|&j| prep.column_order[j]).collect();
+    let header = super::with_head_layout(
+        FileHeader {
+            version_minor: VERSION_MINOR_PREDICTIVE,
+            profile: prep.profile,
+            columns_sorted: false,
+            pose_masked: false,
+            index_bits: 8,
+            frame_rate: super::bridge::frame_rate_to_file(motion.frame_rate),
+            frame_count: prep.n as u32,
+            source_dofs: prep.source_dofs as u16,
+            fdf: 0,
+            segment_frames: nd as u16,
+            column_order,
+            initial_pose: pose,
+        },
+        layout,
+    );
     // Memory: each segment's columns are consumed as its file segment is built, so
     // the residuals exist once (file layout) and the reconstructions not at all.
     let Coding { starts: mut last, segments: coded_segments, decoded_motion } = coding;
@@ -473,12 +488,13 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
     let mut zeros = 0usize;
     for (s, (rows, all_cols)) in coded_segments.into_iter().enumerate() {
         // The anchor is the pose before this segment's first row.
-        let anchor = super::assemble::anchored(opts.anchor_every, s).then(|| last.iter().zip(&kept).filter(|(_, &k)| k).map(|(&v, _)| v).collect());
+        let anchor = super::assemble::anchored(opts.anchor_every, s).then(|| file_columns.iter().map(|&j| last[j]).collect());
         for (j, col) in all_cols.iter().enumerate() {
             zeros += col.residuals.iter().filter(|&&q| q == 0).count();
             last[j] = *col.recon.last().expect("rows");
         }
-        let cols: Vec<CodedColumn> = all_cols.into_iter().zip(&kept).filter(|(_, &k)| k).map(|(c, _)| c).collect();
+        let mut slots: Vec<Option<CodedColumn>> = all_cols.into_iter().map(Some).collect();
+        let cols: Vec<CodedColumn> = file_columns.iter().map(|&j| slots[j].take().expect("each column once")).collect();
         let mut residuals = vec![0i32; rows * cols.len()];
         for (j, col) in cols.iter().enumerate() {
             for (r, &q) in col.residuals.iter().enumerate() {

@@ -1,6 +1,7 @@
 //! The predictive encoder writes SIB 1.2's masked initial pose (spec 4, R-HEAD-15)
-//! when it saves at least `MIN_POSE_MASK_SAVING` bytes, with `version_minor` 2
-//! ([ENC-3]); `-0.0` initial values are stored. The v1.0 encoder never masks (its
+//! and SIB 1.3's sorted columns (R-HEAD-16) when together they save at least
+//! `MIN_LAYOUT_SAVING` bytes, with `version_minor` 3 (sorted) or 2 (masked only,
+//! [ENC-3]); `-0.0` initial values are stored. The v1.0 encoder never uses them (its
 //! files are for every SIB decoder).
 
 use sibap::format::{self, FileHeader, FrameRate, Profile};
@@ -19,15 +20,18 @@ fn bits(v: &[f32]) -> Vec<u32> {
 fn check_masked(name: &str, out: &Encoded) -> (usize, usize) {
     let h = &out.file.header;
     assert!(h.pose_masked, "{name}: a BAP gesture's initial pose is mostly +0.0, so it is masked");
-    assert_eq!(h.version_minor, format::VERSION_MINOR_MASKED_POSE, "{name}: a masked pose says 1.2");
-    assert_eq!(out.bytes[16 + 2], h.profile as u8 | format::POSE_MASKED, "{name}: profile byte");
+    let sorted = if h.columns_sorted { format::COLUMNS_SORTED } else { 0 };
+    let minor = if h.columns_sorted { format::VERSION_MINOR_SORTED_COLUMNS } else { format::VERSION_MINOR_MASKED_POSE };
+    assert_eq!(h.version_minor, minor, "{name}: a masked pose says 1.2, sorted columns 1.3");
+    assert_eq!(out.bytes[16 + 2], h.profile as u8 | format::POSE_MASKED | sorted, "{name}: profile byte");
     let dec = decode(&out.bytes, DecoderOptions::default()).expect("decodes");
     assert_eq!(bits(&dec.frames), bits(&out.decoded), "{name}: the nom decoder gives the encoder's frames");
     let model = SibFile::read(&out.bytes, &Limits::default()).expect("the model reads it");
     assert_eq!(bits(&model.frames()), bits(&out.decoded), "{name}: the binrw model agrees");
     let (src, p) = (h.source_dofs as usize, h.stored_pose_values());
     let head_len = u32::from_le_bytes(out.bytes[8..12].try_into().unwrap()) as usize;
-    assert_eq!(head_len, 24 + 2 * src.div_ceil(8) + 2 * h.coded_dofs() + 4 * p, "{name}: masked HEAD length");
+    let order = if h.columns_sorted { 0 } else { 2 * h.coded_dofs() };
+    assert_eq!(head_len, 24 + 2 * src.div_ceil(8) + order + 4 * p, "{name}: masked HEAD length");
     let mut plain = out.file.clone();
     plain.header.pose_masked = false;
     let plain = plain.write().unwrap();
@@ -47,7 +51,16 @@ fn bap_gestures_are_written_with_a_masked_initial_pose() {
         assert!(!v1.file.header.pose_masked && v1.file.header.version_minor == 0, "{g}: the v1.0 encoder keeps SIB 1.0");
         let pred = encode_predictive(&m, &PredictiveOptions::default()).unwrap();
         let (a, b) = check_masked(&format!("{g} (predictive)"), &pred);
-        assert!(a - b >= sibap_encoder::MIN_POSE_MASK_SAVING, "{g}: saves {} bytes", a - b);
+        assert!(a - b >= sibap_encoder::MIN_LAYOUT_SAVING, "{g}: saves {} bytes", a - b);
+        // Sorting the gesture's columns saves 2 bytes per coded DOF, and the file
+        // decodes to the same frames with the order written out.
+        let h = &pred.file.header;
+        assert!(h.columns_sorted && h.column_order_is_sorted(), "{g}: a predictive gesture's columns are sorted");
+        let mut listed = pred.file.clone();
+        listed.header.columns_sorted = false;
+        let listed = listed.write().unwrap();
+        assert_eq!(listed.len() - pred.bytes.len(), 2 * h.coded_dofs(), "{g}: sorting saves the column order");
+        assert_eq!(bits(&decode(&listed, DecoderOptions::default()).unwrap().frames), bits(&pred.decoded));
     }
 }
 
@@ -55,6 +68,7 @@ fn header(pose: Vec<f32>) -> FileHeader {
     FileHeader {
         version_minor: 0,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),
@@ -68,13 +82,27 @@ fn header(pose: Vec<f32>) -> FileHeader {
 }
 
 #[test]
-fn the_predictive_encoder_masks_only_when_it_saves_enough() {
+fn the_predictive_encoder_uses_the_compact_layouts_only_when_they_save_enough() {
+    use sibap_encoder::{predictive_head_layout as layout, HeadLayout};
+    let (masked, sorted, both) = (
+        HeadLayout { pose_masked: true, columns_sorted: false },
+        HeadLayout { pose_masked: false, columns_sorted: true },
+        HeadLayout { pose_masked: true, columns_sorted: true },
+    );
     // M = 64, an 8-byte mask: 18 +0.0 save 64 bytes (masked), 17 save 60 (not).
     let mut pose = vec![1.0f32; 64];
     pose[..17].fill(0.0);
-    assert!(header(pose.clone()).masking_saves() && !sibap_encoder::pose_mask_pays(&header(pose.clone())));
+    assert!(header(pose.clone()).masking_saves());
+    assert_eq!(layout(64, &pose, 0), HeadLayout::default());
+    // ... unless sorting 2 coded columns saves the 4 bytes missing: then both.
+    assert_eq!(layout(64, &pose, 1), HeadLayout::default());
+    assert_eq!(layout(64, &pose, 2), both);
     pose[17] = 0.0;
-    assert!(sibap_encoder::pose_mask_pays(&header(pose)));
+    assert_eq!(layout(64, &pose, 0), masked);
+    // No +0.0 to mask: sorting alone must save 64 bytes, 32 coded columns.
+    let pose = vec![1.0f32; 64];
+    assert_eq!(layout(64, &pose, 31), HeadLayout::default());
+    assert_eq!(layout(64, &pose, 32), sorted);
 }
 
 #[test]

@@ -117,7 +117,9 @@ fn size_from_layout(file: &SibFile) -> usize {
     // Spec 4: 4M bytes of initial pose, or with POSE_MASKED (R-HEAD-15) a pose mask
     // and the values that are not +0.0.
     let pose = if h.pose_masked { src.div_ceil(8) + 4 * h.initial_pose.iter().filter(|v| v.to_bits() != 0).count() } else { 4 * src };
-    let mut size = format::FILE_CONSTANT + src.div_ceil(8) + 2 * m + pose + skel;
+    // Spec 4: `column_order` is 2m bytes, none with COLUMNS_SORTED (R-HEAD-16).
+    let order = if h.columns_sorted { 0 } else { 2 * m };
+    let mut size = format::FILE_CONSTANT + src.div_ceil(8) + order + pose + skel;
     for s in &file.segments {
         let SegmentBody::Predictive { columns, residuals, .. } = &s.body else { panic!("predictive only") };
         let stream = encode_residuals(columns, s.rows as usize, residuals).unwrap().len();
@@ -132,10 +134,13 @@ fn size_from_layout(file: &SibFile) -> usize {
 fn demo_walk_meets_the_default_bound_and_decodes_everywhere() {
     let motion = sibap_motion::demo::walk();
     let out = encode_predictive(&motion, &PredictiveOptions::default()).unwrap();
-    // Mode 2 says 1.1, unless the initial pose is masked (SIB 1.2), which says 1.2.
+    // Mode 2 says 1.1, or with a compact layout 1.2 (masked pose) or 1.3 (sorted
+    // columns). The demo walk has 40-odd coded DOFs: sorting them saves enough.
     let h = &out.file.header;
-    assert_eq!(h.version_minor, if h.pose_masked { 2 } else { 1 }, "a file with mode-2 segments says 1.1 (1.2 when masked)");
-    assert_eq!(h.pose_masked, sibap_encoder::pose_mask_pays(h), "the pose is masked exactly when that saves enough");
+    let layout = sibap_encoder::predictive_head_layout(h.source_dofs as usize, &h.initial_pose, h.coded_dofs());
+    assert_eq!((h.pose_masked, h.columns_sorted), (layout.pose_masked, layout.columns_sorted), "the layout is the one that saves enough");
+    assert!(h.columns_sorted && h.column_order_is_sorted());
+    assert_eq!(h.version_minor, 3, "a file with sorted columns says 1.3");
     assert!(out.file.segments.iter().all(|s| s.mode() == CodingMode::Predictive));
     let def = out.report.def_cm.expect("the demo skeleton is in cm");
     assert!(def <= DEFAULT_DEF_CM, "DEF {def} cm over the default bound");
@@ -414,6 +419,7 @@ fn small_file(columns: Vec<ColumnCoding>, floats: Vec<f32>, residuals: Vec<i32>,
     let header = FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(30, 1),

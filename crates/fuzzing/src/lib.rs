@@ -1064,10 +1064,15 @@ pub fn encode_predictive_checks(motion: &sibap_motion::Motion, p: &sibap_encoder
     let what = format!("{p:?}");
     assert_eq!(out.file.write().as_deref().map_err(|e| e.to_string()), Ok(&out.bytes[..]), "{what}: bytes are not the model's canonical bytes");
     assert_eq!(out.bytes.len() as u64, sibap_encoder::predicted_size(&out.file), "{what}: size differs from the prediction");
-    // Mode 2 says 1.1; a masked initial pose (SIB 1.2, set exactly when it is smaller) 1.2.
+    // Mode 2 says 1.1; the compact layouts (used exactly when they save
+    // MIN_LAYOUT_SAVING bytes together) 1.2 (masked pose) or 1.3 (sorted columns).
     let h = &out.file.header;
-    assert_eq!(h.pose_masked, sibap_encoder::pose_mask_pays(h), "{what}: the initial pose is masked exactly when that saves MIN_POSE_MASK_SAVING bytes");
-    if h.pose_masked {
+    let layout = sibap_encoder::predictive_head_layout(h.source_dofs as usize, &h.initial_pose, h.coded_dofs());
+    assert_eq!((h.pose_masked, h.columns_sorted), (layout.pose_masked, layout.columns_sorted), "{what}: the layout is the one that saves enough");
+    assert!(!h.columns_sorted || h.column_order_is_sorted(), "{what}: sorted columns with an order that is not increasing");
+    if h.columns_sorted {
+        assert_eq!(h.version_minor, 3, "{what}: a file with sorted columns says 1.3");
+    } else if h.pose_masked {
         assert_eq!(h.version_minor, 2, "{what}: a file with a masked initial pose says 1.2");
     } else if !out.file.segments.is_empty() {
         assert_eq!(h.version_minor, 1, "{what}: a file with mode-2 segments says 1.1");
@@ -1308,6 +1313,7 @@ pub fn mode2_model(dofs: u16, fdf: u16, nd: u16, segments: u32, model: u8, ancho
     let header = FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: sibap::FrameRate::new(30, 1),

@@ -39,6 +39,11 @@ pub fn arbitrary_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
         let j = u.int_in_range(0..=i)?;
         order.swap(i, j);
     }
+    // SIB 1.3 sorted columns (R-HEAD-16): the order is then the coded set's own.
+    let columns_sorted = u.ratio(1, 4)?;
+    if columns_sorted {
+        order.sort_unstable();
+    }
     let m = order.len();
     let fdf: u16 = u.int_in_range(0..=m as u16)?;
     let index_bits: u8 = if u.ratio(3, 4)? { 8 } else { u.int_in_range(1..=16)? };
@@ -47,6 +52,7 @@ pub fn arbitrary_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
     let header = FileHeader {
         version_minor: if u.ratio(1, 8)? { u.arbitrary()? } else { 0 },
         profile,
+        columns_sorted,
         pose_masked: false,
         index_bits,
         frame_rate: FrameRate::new(u.int_in_range(1..=240)?, u.int_in_range(1..=1001)?),
@@ -236,6 +242,7 @@ pub fn arbitrary_hostile_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
     let header = FileHeader {
         version_minor: 1,
         profile: Profile::Generic,
+        columns_sorted: false,
         pose_masked: false,
         index_bits: 8,
         frame_rate: FrameRate::new(u.int_in_range(1..=240)?, 1),

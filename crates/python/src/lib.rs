@@ -142,7 +142,7 @@ fn decode<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py,
 /// read_header(data) -> dict
 ///
 /// Read and validate only the file's header (``HEAD``). Returns a dict with
-/// ``version``, ``profile``, ``pose_masked``, ``index_bits``, ``frame_rate`` (num, den), ``fps``,
+/// ``version``, ``profile``, ``pose_masked``, ``columns_sorted``, ``index_bits``, ``frame_rate`` (num, den), ``fps``,
 /// ``frame_count``, ``source_dofs``, ``coded_dofs``, ``fdf``, ``segment_frames``,
 /// ``column_order`` and ``initial_pose``. Raises ``SibError``.
 #[pyfunction]
@@ -154,6 +154,8 @@ fn read_header<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound
     d.set_item("profile", h.profile as u8)?;
     // SIB 1.2: the initial pose was stored masked (R-HEAD-15); `initial_pose` is whole either way.
     d.set_item("pose_masked", h.pose_masked)?;
+    // SIB 1.3: the column order was not stored (R-HEAD-16); `column_order` is whole either way.
+    d.set_item("columns_sorted", h.columns_sorted)?;
     d.set_item("index_bits", h.index_bits)?;
     d.set_item("frame_rate", (h.frame_rate.num, h.frame_rate.den))?;
     d.set_item("fps", h.frame_rate.num as f64 / h.frame_rate.den as f64)?;

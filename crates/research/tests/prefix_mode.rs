@@ -7,8 +7,10 @@ use sibap_research::prefix_mode::{size_report, PrefixFile, Scratch};
 
 /// Every corpus clip the predictive encoder takes, as `examples/prefix_mode.rs sizes`
 /// measures them: the candidate decodes each to the SIB decoder's frames bit for bit,
-/// and its file stays within docs/results.md's measured range (at most 1.12x the SIB
-/// 1.1 file; 1.113x on 131_01.bvh, the largest).
+/// and its file stays within docs/results.md's measured range (at most 1.13x the
+/// SIB 1.3 file; 1.123x on bof.bap, the largest since the predictive encoder gives
+/// each BAP column its own step, which puts many columns on all-but-zero residuals
+/// that rANS codes in a fraction of a bit and a prefix code in one bit).
 #[test]
 #[cfg_attr(corpus_missing, ignore = "needs the CMU corpus at ../shared/corpus")]
 fn the_candidate_decodes_every_corpus_clip_to_mode_2_frames() {
@@ -37,6 +39,6 @@ fn the_candidate_decodes_every_corpus_clip_to_mode_2_frames() {
         assert_eq!(differ, 0, "{}: values unlike the SIB decoder's", clip.display());
         let r = size_report(&encoded.bytes, &file, &prefix);
         let ratio = r.prefix_bytes() as f64 / r.sib_bytes as f64;
-        assert!((0.95..=1.12).contains(&ratio), "{}: candidate / SIB 1.1 = {ratio:.3}", clip.display());
+        assert!((0.95..=1.13).contains(&ratio), "{}: candidate / SIB 1.3 = {ratio:.3}", clip.display());
     }
 }

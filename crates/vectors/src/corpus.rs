@@ -53,12 +53,14 @@ pub(crate) const CORPUS_MASKED: &[(&str, &str)] = &[(
     "40 frames of bye.bap (MPEG-4 BAP text, M = 296), the reference encoder's file with its initial pose masked: profile byte 0x81 (POSE_MASKED), version 1.2, the initial values that are not +0.0 stored after a 37-byte pose_mask",
 )];
 
-/// `enc` with the initial pose stored unmasked (the layout of SIB 1.1, `version_minor`
-/// `minor`), so the corpus vectors of suite 3 keep their bytes whatever a writer
-/// does with the pose. The frames are the same (spec 4.2).
+/// `enc` with the initial pose stored unmasked and the column order written out (the
+/// layout of SIB 1.1, `version_minor` `minor`), so the corpus vectors of suite 3 keep
+/// their layout whatever a writer does with the pose and the order. The frames are
+/// the same (spec 4.2, [R-HEAD-16]).
 pub(crate) fn unmasked(mut enc: sibap_encoder::Encoded, minor: u8) -> Result<sibap_encoder::Encoded, String> {
-    if enc.file.header.pose_masked {
+    if enc.file.header.pose_masked || enc.file.header.columns_sorted {
         enc.file.header.pose_masked = false;
+        enc.file.header.columns_sorted = false;
         enc.file.header.version_minor = minor;
         enc.bytes = enc.file.write().map_err(|e| format!("rewriting unmasked: {e}"))?;
     }
@@ -127,7 +129,8 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
             return Err(format!("{name}: the predictive encoder wrote segments of modes {modes:?}"));
         }
         let origin = format!("predictive encoder (default goal, n_d = {nd}{})", anchor_note(anchor_every));
-        let enc = unmasked(enc, sibap::format::VERSION_MINOR_PREDICTIVE)?;
+        let as_written = CORPUS_PREDICTIVE_AS_WRITTEN.contains(&name);
+        let enc = if as_written { enc } else { unmasked(enc, sibap::format::VERSION_MINOR_PREDICTIVE)? };
         out.push(corpus_vector(name, exercises, cl, enc, file, frames, &origin));
     }
     Ok(out)
@@ -137,13 +140,29 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
 /// (name, motion file, ASF skeleton, frames, n_d, anchor every, what it exercises, clauses).
 pub(crate) type CorpusPredictiveSpec = (&'static str, &'static str, Option<&'static str>, usize, u16, Option<u32>, &'static str, &'static [&'static str]);
 
-pub(crate) const CORPUS_PREDICTIVE: &[CorpusPredictiveSpec] = &[(
-    "v-corpus-amc-walk-pred",
-    "amc/35_01.amc",
-    Some("amc/35.asf"),
-    40,
-    16,
-    Some(2),
-    "40 frames of CMU 35_01 (walk, ASF/AMC, 62 DOFs) through the predictive encoder: three mode-2 segments of n_d = 16 (16, 16 and 7 rows), the third anchored, Acclaim skel",
-    &["R-PRED-5", "R-PRED-6", "R-PRED-8", "R-SEG-6", "R-DEC-1"],
-)];
+pub(crate) const CORPUS_PREDICTIVE: &[CorpusPredictiveSpec] = &[
+    (
+        "v-corpus-amc-walk-pred",
+        "amc/35_01.amc",
+        Some("amc/35.asf"),
+        40,
+        16,
+        Some(2),
+        "40 frames of CMU 35_01 (walk, ASF/AMC, 62 DOFs) through the predictive encoder: three mode-2 segments of n_d = 16 (16, 16 and 7 rows), the third anchored, Acclaim skel",
+        &["R-PRED-5", "R-PRED-6", "R-PRED-8", "R-SEG-6", "R-DEC-1"],
+    ),
+    (
+        "v-corpus-bap-hi-pred",
+        "bap/hi.bap",
+        None,
+        49,
+        480,
+        None,
+        "all 49 frames of hi.bap (MPEG-4 BAP text) as the predictive encoder writes them: SIB 1.3, profile byte 0xC1 (sorted columns and a masked pose), per-column steps, one predictive segment",
+        &["R-HEAD-16", "R-HEAD-15", "R-PRED-5", "R-DEC-1"],
+    ),
+];
+
+/// The vectors of [`CORPUS_PREDICTIVE`] kept as the encoder writes them (its compact
+/// layouts included); the others are written back in the 1.1 layout ([`unmasked`]).
+pub(crate) const CORPUS_PREDICTIVE_AS_WRITTEN: &[&str] = &["v-corpus-bap-hi-pred"];

@@ -48,6 +48,7 @@ mod rng;
 mod segments;
 mod skel;
 mod skel_invalid;
+mod sorted_columns;
 mod valid;
 mod writer;
 
@@ -59,7 +60,7 @@ pub use writer::crc32;
 
 /// Bumped whenever a vector is added, changed or removed (with a note in
 /// `conformance/CHANGES.md`).
-pub const SUITE_VERSION: u32 = 5;
+pub const SUITE_VERSION: u32 = 6;
 
 // ---------------------------------------------------------------------------------
 // Vectors
@@ -124,6 +125,8 @@ pub fn synthetic_vectors() -> Vec<Vector> {
     predictive_invalid::invalid_predictive(&mut b);
     pose_mask::valid_pose_mask(&mut b);
     pose_mask::invalid_pose_mask(&mut b);
+    sorted_columns::valid_sorted_columns(&mut b);
+    sorted_columns::invalid_sorted_columns(&mut b);
     b.out
 }
 

@@ -31,6 +31,9 @@ pub(crate) struct Head {
     /// `4M`-byte `initial_pose` by these bytes and then `pose[k]` for each `k < M`
     /// whose bit is set (the `profile` byte is as given: [`Head::masked`] sets bit 7).
     pub(crate) pose_mask: Option<Vec<u8>>,
+    /// SIB 1.3 `COLUMNS_SORTED` (R-HEAD-16): `order` is not written (it must be the
+    /// mask's increasing bits; [`Head::sorted`] sets bit 6 of `profile`).
+    pub(crate) sorted: bool,
 }
 
 impl Head {
@@ -41,7 +44,24 @@ impl Head {
             mask[k as usize >> 3] |= 1 << (k & 7);
         }
         assert_eq!(pose.len(), src as usize);
-        Head { major: 1, minor: 0, profile, bits, num: 30, den: 1, n, src, coded: order.len() as u16, fdf, nd, mask, order, pose, pose_mask: None }
+        Head {
+            major: 1,
+            minor: 0,
+            profile,
+            bits,
+            num: 30,
+            den: 1,
+            n,
+            src,
+            coded: order.len() as u16,
+            fdf,
+            nd,
+            mask,
+            order,
+            pose,
+            pose_mask: None,
+            sorted: false,
+        }
     }
     /// This header with a masked initial pose (SIB 1.2): `POSE_MASKED` (bit 7 of
     /// `profile`) set, version 1.2, and the given mask; every value whose bit is clear
@@ -59,6 +79,17 @@ impl Head {
         self.pose_mask = Some(pose_mask);
         self
     }
+    /// This header with sorted columns (SIB 1.3): `COLUMNS_SORTED` (bit 6 of
+    /// `profile`) set, version 1.3, the column order sorted (so it is the one a reader
+    /// builds from the mask, and [`Clip::frames`] stays the literal spec 7.1) and not
+    /// written.
+    pub(crate) fn sorted(mut self) -> Head {
+        self.order.sort_unstable();
+        self.profile |= 0x40;
+        self.minor = 3;
+        self.sorted = true;
+        self
+    }
     pub(crate) fn m(&self) -> usize {
         self.order.len()
     }
@@ -74,7 +105,7 @@ impl Head {
             p.extend_from_slice(&v.to_le_bytes());
         }
         p.extend_from_slice(&self.mask);
-        for v in &self.order {
+        for v in self.order.iter().filter(|_| !self.sorted) {
             p.extend_from_slice(&v.to_le_bytes());
         }
         match &self.pose_mask {
@@ -103,7 +134,7 @@ impl Head {
     }
     /// Offset of `initial_pose` (masked: of `pose_mask`) inside the payload.
     pub(crate) fn pose_at(&self) -> usize {
-        24 + self.mask.len() + 2 * self.order.len()
+        24 + self.mask.len() + if self.sorted { 0 } else { 2 * self.order.len() }
     }
     pub(crate) fn segment_count(&self) -> usize {
         (self.n as usize - 1).div_ceil(self.nd as usize)
