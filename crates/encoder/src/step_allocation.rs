@@ -189,10 +189,11 @@ pub(crate) fn allocate(prep: &Prepared, nd: usize, goal: Goal, bound: f64, stati
 
 /// Spends the error budget the Lagrangian left: while some column has a candidate
 /// with fewer bits whose extra error fits in what is left, the move that saves the
-/// most bits is made.
+/// most bits is made. (At most 8 moves per column and 64 more: each move scans every
+/// candidate, and a hostile motion must not make this quadratic.)
 fn spend_slack(lists: &[Vec<Candidate>], chosen: &mut [usize], budget: f64) {
     let mut spent: f64 = chosen.iter().zip(lists).map(|(&i, l)| l[i].error).sum();
-    loop {
+    for _ in 0..8 * lists.len() + 64 {
         let mut best: Option<(usize, usize, f64)> = None;
         for (j, l) in lists.iter().enumerate() {
             let now = l[chosen[j]];
@@ -206,5 +207,49 @@ fn spend_slack(lists: &[Vec<Candidate>], chosen: &mut [usize], budget: f64) {
         let Some((j, i, _)) = best else { return };
         spent += lists[j][i].error - lists[j][chosen[j]].error;
         chosen[j] = i;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A motion without a skeleton: `m` columns of a slow ramp over `n` frames.
+    fn ramp(m: usize, n: usize) -> sibap_motion::Motion {
+        let mut motion = sibap_motion::demo::walk_frames(2);
+        motion.skeleton = None;
+        motion.dof_names = (0..m).map(|c| format!("d{c}")).collect();
+        motion.values = (0..n * m).map(|i| ((i / m) as f32 * 0.01) * (1 + i % m) as f32).collect();
+        motion
+    }
+
+    #[test]
+    fn the_candidates_keep_the_global_code_at_any_stride() {
+        let col: Vec<f32> = (0..40).map(|i| (i as f32 * 0.3).cos() * 10.0).collect();
+        for stride in 1..=4usize {
+            let list = candidates(&col, 16, 100, stride);
+            assert!(list.iter().all(|c| (i32::from(c.quantizer.step_code) - 100).rem_euclid(stride as i32) == 0));
+            for &dz in &DEAD_ZONES {
+                assert!(list.iter().any(|c| c.quantizer == Quantizer { step_code: 100, dead_zone: dz } && c.start == col[0]));
+            }
+            // Both starts: the column's own frame 0 and +0.0.
+            assert_eq!(list.len(), 2 * DEAD_ZONES.len() * (2 * STEP_SPAN as usize / stride + 1));
+        }
+    }
+
+    #[test]
+    fn a_motion_past_the_work_bound_keeps_the_global_step() {
+        // 60 columns x 20,000 frames: 28x the work bound at stride 1, so not tried
+        // (and refused before any column is coded).
+        let motion = ramp(60, 20_000);
+        let prep = Prepared::new(&motion, crate::Variant::Improved).unwrap();
+        let global = vec![Quantizer { step_code: 128, dead_zone: DEAD_ZONE }; prep.m()];
+        assert!(allocate(&prep, 480, Goal::MaxDefCm(2.0), 2.0, 0.0, &global).is_none());
+        // A small one is tried and meets its budget.
+        let motion = ramp(4, 50);
+        let prep = Prepared::new(&motion, crate::Variant::Improved).unwrap();
+        let global = vec![Quantizer { step_code: 128, dead_zone: DEAD_ZONE }; prep.m()];
+        let (q, starts) = allocate(&prep, 480, Goal::MaxDefCm(2.0), 2.0, 0.0, &global).expect("tried");
+        assert_eq!((q.len(), starts.len()), (4, 4));
     }
 }
