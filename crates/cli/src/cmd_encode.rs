@@ -743,6 +743,28 @@ const DEMO_V1_FDF: u16 = DEMO_V1_PARAMS.0;
 const DEMO_V1_ND: u16 = DEMO_V1_PARAMS.1;
 const DEMO_V1_PARAMS: (u16, u16) = (0, 359);
 
+/// The demo table's name of a file's format: its version and layouts, as the header
+/// says (SIB 1.3 with sorted columns, 1.2 with only a masked pose, else 1.1 for
+/// predictive segments and 1.0 for the paper's).
+fn demo_format(predictive: bool, h: &sibap::FileHeader) -> String {
+    let layouts: Vec<&str> = [(h.columns_sorted, "sorted columns"), (h.pose_masked, "masked initial pose")].into_iter().filter(|l| l.0).map(|l| l.1).collect();
+    let version = if h.columns_sorted {
+        "1.3"
+    } else if h.pose_masked {
+        "1.2"
+    } else if predictive {
+        "1.1"
+    } else {
+        "1.0"
+    };
+    match (predictive, layouts.is_empty()) {
+        (true, true) => format!("SIB {version} predictive"),
+        (true, false) => format!("SIB {version} predictive ({})", layouts.join(", ")),
+        (false, true) => format!("SIB {version} (paper)"),
+        (false, false) => format!("SIB {version} (paper, {})", layouts.join(", ")),
+    }
+}
+
 /// Decode `bytes` with the reference decoder until at least 50 ms have passed;
 /// nanoseconds per frame.
 fn decode_ns_per_frame(bytes: &[u8], frames: usize) -> f64 {
@@ -826,12 +848,7 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<ExitCode> {
     };
     let other = with_spinner("encoding the demo walk in the other format", || encode_motion(&m, &other_job, false))?;
     let column = |job: &Job, e: &Encoded, goal: String| DemoColumn {
-        format: match (job.predictive.is_some(), e.file.header.pose_masked) {
-            (true, false) => "SIB 1.1 predictive".into(),
-            (true, true) => "SIB 1.2 predictive (masked initial pose)".into(),
-            (false, false) => "SIB 1.0 (paper)".into(),
-            (false, true) => "SIB 1.2 (paper, masked initial pose)".into(),
-        },
+        format: demo_format(job.predictive.is_some(), &e.file.header),
         goal,
         bytes: e.bytes.len(),
         def_cm: e.report.def_cm.unwrap_or(e.report.def),

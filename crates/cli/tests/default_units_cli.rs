@@ -101,6 +101,8 @@ fn the_default_encode_is_predictive_and_meets_its_bound() {
     let side = v["side_by_side"].as_array().unwrap();
     assert_eq!(side.len(), 2);
     assert!(side[0]["format"].as_str().unwrap().contains("paper") && predictive_format(&side[1]["format"]), "{side:?}");
+    // The table names the version the file says (the demo walk's columns are sorted: SIB 1.3).
+    assert_eq!(&side[1]["format"].as_str().unwrap()[..7], &r["format"].as_str().unwrap()[..7], "{side:?} {r}");
     assert!(side.iter().all(|c| c["decode_ns_per_frame"].as_f64().unwrap() > 0.0));
 
     // A corpus clip: the file really is SIB 1.1 predictive and the bound holds when
