@@ -743,25 +743,16 @@ const DEMO_V1_FDF: u16 = DEMO_V1_PARAMS.0;
 const DEMO_V1_ND: u16 = DEMO_V1_PARAMS.1;
 const DEMO_V1_PARAMS: (u16, u16) = (0, 359);
 
-/// The demo table's name of a file's format: its version and layouts, as the header
-/// says (SIB 1.3 with sorted columns, 1.2 with only a masked pose, else 1.1 for
-/// predictive segments and 1.0 for the paper's).
+/// The demo table's name of a file's format: the version its header says and the
+/// compact layouts it uses.
 fn demo_format(predictive: bool, h: &sibap::FileHeader) -> String {
     let layouts: Vec<&str> = [(h.columns_sorted, "sorted columns"), (h.pose_masked, "masked initial pose")].into_iter().filter(|l| l.0).map(|l| l.1).collect();
-    let version = if h.columns_sorted {
-        "1.3"
-    } else if h.pose_masked {
-        "1.2"
-    } else if predictive {
-        "1.1"
-    } else {
-        "1.0"
-    };
+    let version = h.version_minor;
     match (predictive, layouts.is_empty()) {
-        (true, true) => format!("SIB {version} predictive"),
-        (true, false) => format!("SIB {version} predictive ({})", layouts.join(", ")),
-        (false, true) => format!("SIB {version} (paper)"),
-        (false, false) => format!("SIB {version} (paper, {})", layouts.join(", ")),
+        (true, true) => format!("SIB 1.{version} predictive"),
+        (true, false) => format!("SIB 1.{version} predictive ({})", layouts.join(", ")),
+        (false, true) => format!("SIB 1.{version} (paper)"),
+        (false, false) => format!("SIB 1.{version} (paper, {})", layouts.join(", ")),
     }
 }
 

@@ -270,9 +270,13 @@ fn static_error(prep: &Prepared, motion: &Motion) -> f64 {
 /// is left out; the frames are the same bit for bit. Except from -0.0: `-0.0 + 0.0`
 /// is +0.0, so the coded column outputs +0.0 where an uncoded one keeps -0.0.
 fn kept_columns(coding: &Coding) -> Vec<bool> {
-    (0..coding.starts.len())
-        .map(|j| coding.starts[j].to_bits() == (-0.0f32).to_bits() || coding.segments.iter().any(|(_, cols)| cols[j].coding.model != 0))
-        .collect()
+    (0..coding.starts.len()).map(|j| column_kept(coding.starts[j], coding.segments.iter().any(|(_, cols)| cols[j].coding.model != 0))).collect()
+}
+
+/// Whether a column that starts at `start` goes into the file: when some segment codes
+/// residuals for it (`any_model`), or when it starts at -0.0 ([`kept_columns`]).
+pub(crate) fn column_kept(start: f32, any_model: bool) -> bool {
+    any_model || start.to_bits() == (-0.0f32).to_bits()
 }
 
 /// The header's initial pose `X[0]` (source DOF order) of a coding.

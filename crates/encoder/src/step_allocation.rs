@@ -27,7 +27,7 @@
 //! In position space a DOF's error moves joints that other DOFs move too, so DEF does
 //! not split by column; the encoder keeps its weighted global step there.
 
-use super::predictive::{code_column, fixed_column_bits, CodedColumn, Quantizer, DEAD_ZONE};
+use super::predictive::{code_column, column_kept, fixed_column_bits, CodedColumn, Quantizer, DEAD_ZONE};
 use super::prep::Prepared;
 use super::Goal;
 
@@ -83,9 +83,7 @@ fn candidate(col: &[f32], nd: usize, quantizer: Quantizer, start: f32) -> Candid
         segments += 1;
         first = end;
     }
-    // As the encoder decides (`encode_predictive`): a column whose residuals are all
-    // zero is left out, except one that starts at -0.0.
-    if coded || start.to_bits() == (-0.0f32).to_bits() {
+    if column_kept(start, coded) {
         bits += fixed_column_bits(segments);
     }
     Candidate { quantizer, start, bits, error, max_error }

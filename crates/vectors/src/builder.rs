@@ -93,6 +93,16 @@ impl Builder {
     }
 }
 
+/// A mask of `ceil(src/8)` bytes with the bits `ks` set (LSB first, like `dof_mask`
+/// and `pose_mask`).
+pub(crate) fn mask_of(src: usize, ks: &[usize]) -> Vec<u8> {
+    let mut m = vec![0u8; src.div_ceil(8)];
+    for &k in ks {
+        m[k >> 3] |= 1 << (k & 7);
+    }
+    m
+}
+
 pub(crate) fn set_u16(p: &mut [u8], at: usize, v: u16) {
     p[at..at + 2].copy_from_slice(&v.to_le_bytes());
 }

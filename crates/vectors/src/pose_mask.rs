@@ -3,19 +3,10 @@
 //! value stored, `M` not a multiple of 8, a predictive file and a file that says 1.1;
 //! invalid ones for each step of 4.1 the flag adds (12a, 12b, 15a [R-HEAD-14], 16).
 
-use crate::builder::{set_f32, set_u16, Builder};
+use crate::builder::{mask_of, set_f32, set_u16, Builder};
 use crate::clips::{dense, gen_pred, gen_segments, pose, pred_cols, pred_head, sparse, PredPlan};
 use crate::writer::{Clip, Head};
 use sibap::ErrorCode;
-
-/// A pose mask of `ceil(src/8)` bytes with the bits `ks` set (LSB first, like `dof_mask`).
-fn mask_of(src: usize, ks: &[usize]) -> Vec<u8> {
-    let mut m = vec![0u8; src.div_ceil(8)];
-    for &k in ks {
-        m[k >> 3] |= 1 << (k & 7);
-    }
-    m
-}
 
 pub(crate) fn valid_pose_mask(b: &mut Builder) {
     {

@@ -4,19 +4,10 @@
 //! invalid ones for each place the missing `column_order` moves an offset or a length
 //! (steps 12, 12a, 15a and 16 of 4.1) and for the profile bits the flag leaves over.
 
-use crate::builder::{set_f32, Builder};
+use crate::builder::{mask_of, set_f32, Builder};
 use crate::clips::{dense, gen_pred, gen_segments, pose, pred_cols, pred_head, sparse, Plan, PredPlan};
 use crate::writer::{Clip, Head};
 use sibap::ErrorCode;
-
-/// A mask of `ceil(src/8)` bytes with the bits `ks` set (LSB first, like `dof_mask`).
-fn mask_of(src: usize, ks: &[usize]) -> Vec<u8> {
-    let mut m = vec![0u8; src.div_ceil(8)];
-    for &k in ks {
-        m[k >> 3] |= 1 << (k & 7);
-    }
-    m
-}
 
 pub(crate) fn valid_sorted_columns(b: &mut Builder) {
     {
