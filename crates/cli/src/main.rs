@@ -53,7 +53,23 @@ enum Command {
     Check(cmd_check::CheckArgs),
 }
 
+/// End quietly, as other Unix tools do, when stdout is a pipe whose reader has gone
+/// (`sibap inspect f.sib | head`). Rust starts programs with SIGPIPE ignored, which
+/// turns the next `println!` into a panic and a backtrace. Output files are written
+/// to a temporary file and renamed into place, so the signal never leaves one half
+/// written.
+#[cfg(unix)]
+fn restore_default_sigpipe() {
+    // SAFETY: called first in `main`, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    restore_default_sigpipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo(a) => cmd_encode::demo(a),

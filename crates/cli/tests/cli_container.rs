@@ -102,3 +102,27 @@ fn inspect_json_describes_every_segment() {
     let text = sibap().arg("inspect").arg(&sib).output().unwrap();
     assert!(String::from_utf8_lossy(&text.stdout).contains("segments"));
 }
+
+/// A reader that goes away (`sibap inspect f.sib | head`) ends `sibap` quietly, not
+/// with a panic and a backtrace on stderr. The pipe's read end is closed before the
+/// child writes, so its first line meets a closed pipe every time.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_pipe_ends_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let dir = temp_dir("sigpipe");
+    let (sib, _) = sample_file(&dir);
+    for args in [vec!["inspect".into(), sib.clone().into_os_string()], vec!["demo".into()]] {
+        let mut child = sibap().args(&args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert_eq!(out.status.signal(), Some(SIGPIPE), "{args:?}: {:?}, {stderr}", out.status);
+    }
+}
+
+/// SIGPIPE's number on Linux and the BSDs.
+#[cfg(unix)]
+const SIGPIPE: i32 = 13;
