@@ -92,7 +92,7 @@ struct DofInfo {
 ///
 /// A sweep needs each frame's positions, twists and pivots ([`FrameLin`]). When they
 /// fit the budget given to [`Linearization::new`] they are posed once and kept
-/// ([`FrameCache`], 24 bytes per point, DOF and joint of every frame); otherwise each
+/// (`FrameCache`, 24 bytes per point, DOF and joint of every frame); otherwise each
 /// sweep poses the frame again from the motion's values when it reaches it, and
 /// nothing here grows with the frame count. Both give the same bounds, bit for bit:
 /// the cache holds the same intermediate values the pose computes. Posing again costs

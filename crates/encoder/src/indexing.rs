@@ -48,10 +48,10 @@ pub fn auto_rqt(max_abs: f64) -> f64 {
 pub struct Table {
     /// Strictly increasing; holds 0.0 at [`Table::zero`].
     pub entries: Vec<f32>,
-    /// `entries` as `f64`, then `+inf` up to a power of two of at least [`BLOCK`], for
+    /// `entries` as `f64`, then `+inf` up to a power of two of at least `BLOCK`, for
     /// [`Table::nearest`].
     wide: Vec<f64>,
-    /// The first entry of each block of [`BLOCK`] in `wide` (`+inf` past its end): the
+    /// The first entry of each block of `BLOCK` in `wide` (`+inf` past its end): the
     /// coarse level of [`Table::nearest`] for tables of up to `BLOCK²` entries.
     block_starts: [f64; BLOCK],
     pub zero: usize,
@@ -91,7 +91,7 @@ fn key(v: f64, rqt: f64) -> i64 {
 /// Entries per block of [`Table::nearest`]'s two-level search.
 const BLOCK: usize = 16;
 
-/// `entries` as `f64`, padded with `+inf` to a power of two of at least [`BLOCK`], and
+/// `entries` as `f64`, padded with `+inf` to a power of two of at least `BLOCK`, and
 /// the first entry of each block (see [`Table::nearest`]).
 fn widened(entries: &[f32]) -> (Vec<f64>, [f64; BLOCK]) {
     let mut wide: Vec<f64> = entries.iter().map(|&e| e as f64).collect();
@@ -304,7 +304,7 @@ impl Table {
     /// compare-and-branch steps are mispredicted half the time (LLVM turns a
     /// branch-free step back into a branch). Tables of up to `BLOCK²` entries (every
     /// table of 8-bit indices) are searched instead by counting: the block starts
-    /// below `r`, then the entries below `r` in that block, [`BLOCK`] compares each,
+    /// below `r`, then the entries below `r` in that block, `BLOCK` compares each,
     /// without a branch. Larger tables take the binary search.
     #[inline]
     pub fn nearest(&self, r: f64) -> u16 {

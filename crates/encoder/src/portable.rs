@@ -14,7 +14,7 @@
 //!
 //! Everything that can be known from the motion alone is checked by
 //! [`check_motion`], before any work; the segment sizes, known once they are built,
-//! by [`check_file`].
+//! by `check_file`.
 
 use crate::EncodeError;
 use sibap::{Limits, SibFile};

@@ -13,7 +13,7 @@
 //! **Phase 1** (parallel over `n_d`): for every sparsing coefficient `K` of the space,
 //! the float lane is computed once; for every segment length `n_d` the index lane is
 //! computed once, which gives the *exact* file size of every `F` (prefix sums over
-//! per-column counts, [`super::assemble::sizes_for_all_f`]). For the figure of merit
+//! per-column counts, `super::assemble::sizes_for_all_f`). For the figure of merit
 //! the lane also gives every candidate rigorous first-order bounds on DEF
 //! ([`super::bounds`]); for the error bounds, bounds are computed lazily in phase 2.
 //! No forward kinematics runs on a decoded motion.
@@ -31,7 +31,7 @@
 //!   the others are measured; once the smallest feasible size is known, every candidate
 //!   of that size is measured to break the tie.
 //!
-//! Index lanes needed in phase 2 live in a byte-bounded cache ([`LaneCache`]). Both
+//! Index lanes needed in phase 2 live in a byte-bounded cache (`LaneCache`). Both
 //! orders are total (ties by size, `F`, `n_d`, `K`), so the result is the same as that
 //! of [`SearchMode::Exhaustive`], which measures every candidate and takes the minimum
 //! of the same key; work runs in parallel but is combined in a fixed order and every
@@ -161,7 +161,7 @@ impl KContext {
     }
 }
 
-/// The lanes a [`LaneCache`] holds, by `(K index, n_d)`, most recently used last, and
+/// The lanes a `LaneCache` holds, by `(K index, n_d)`, most recently used last, and
 /// their bytes.
 type CachedLanes = (Vec<((usize, u16), std::sync::Arc<IndexLane>)>, usize);
 
@@ -710,7 +710,7 @@ pub const MERIT_VALUES: usize = 8_000_000;
 /// sample of the rest. DEF over `n_d` is noisy (a segment boundary that happens to
 /// suit the motion's events gives a lower DEF than both neighbours), so the sample is
 /// searched exactly and then only the neighbours of its best length are added
-/// ([`NEIGHBOUR_ROUNDS`]); no other local refinement is done.
+/// (`NEIGHBOUR_ROUNDS`); no other local refinement is done.
 pub fn merit_sample(nds: &[u16], frames: usize, coded: usize, ks: usize) -> Vec<u16> {
     let mut nds = nds.to_vec();
     nds.sort_unstable();

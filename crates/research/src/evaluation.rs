@@ -466,7 +466,7 @@ fn unit_of(report: &ErrorReport) -> &'static str {
     }
 }
 
-/// DEF and max error of a report in the unit of [`unit_of`].
+/// DEF and max error of a report in the unit of `unit_of`.
 pub fn def_and_max(report: &ErrorReport) -> (f64, f64) {
     (report.def_cm.unwrap_or(report.def), report.max_error_cm.unwrap_or(report.max_error))
 }

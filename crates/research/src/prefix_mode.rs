@@ -133,7 +133,7 @@ pub struct PrefixCode {
 
 /// The weight of each symbol under model `id` (1..=240): its expected count per
 /// nonzero residual when the model's residuals are independent, so that zero runs are
-/// geometric with the model's `p0`, and parsed by [`run_symbols`]. With `Q = p0^16`: a
+/// geometric with the model's `p0`, and parsed by `run_symbols`. With `Q = p0^16`: a
 /// run of 16 is expected `Q / (1 − Q)` times, and the rest of a run is `r` (`0..16`)
 /// with probability `(1 − p0) p0^r / (1 − Q)`, coded by its binary digits. Computed in
 /// `f64` and scaled by 2^40; [`symbol_weights_integer`] is the same in integers, as
@@ -165,7 +165,7 @@ pub fn symbol_weights(id: u8) -> [u64; SYMBOLS] {
 /// - `P[0] = 2^40`, `P[k + 1] = P[k] · f0 / 2^15` (so `P[k] ≈ p0^k · 2^40`), `Q = P[16]`;
 /// - the run of 16: `Q · 2^40 / (2^40 − Q)`;
 /// - each rest `r = 0..16` adds `D · P[r] · 2^25 / (2^40 − Q)` to each symbol of its
-///   binary digits ([`run_symbols`]: 8, 4, 2, and the lone zero);
+///   binary digits (`run_symbols`: 8, 4, 2, and the lone zero);
 /// - then every weight is at least 1.
 ///
 /// It gives the same code lengths as the `f64` definition for every model (test
