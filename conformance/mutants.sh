@@ -3,6 +3,7 @@
 # the conformance suite (crates/suite-check) as the only test command.
 #
 #   bash conformance/mutants.sh [OUT_DIR] [extra cargo-mutants args, e.g. --shard 0/4]
+#   SIBAP_MUTANTS_FILES="src/predictive.rs src/format.rs" bash conformance/mutants.sh OUT
 #
 # Installs cargo-mutants if it is missing. About 40 minutes with -j 2 on a two-core
 # machine (~1,050 mutants, ~4 s each after two first builds of ~2.5 min). The score
@@ -17,8 +18,12 @@ mkdir -p "$out"
 # tests (the whole workspace's dev-dependencies); the suite's tests pass on the
 # unmutated tree in `cargo test --workspace`. The first build of each job then
 # needs the long build timeout.
+# The files mutated: the decoder and the validator, unless SIBAP_MUTANTS_FILES names
+# others (space-separated), e.g. "src/predictive.rs src/format.rs".
+files=()
+for f in ${SIBAP_MUTANTS_FILES:-src/decoder.rs src/validator.rs}; do files+=(-f "$f"); done
 exec cargo mutants \
-  -f src/decoder.rs -f src/validator.rs \
+  "${files[@]}" \
   --test-package sibap-suite-check \
   --baseline skip --timeout 60 --build-timeout 600 -j 2 \
   -o "$out" "$@"

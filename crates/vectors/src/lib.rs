@@ -60,7 +60,7 @@ pub use writer::crc32;
 
 /// Bumped whenever a vector is added, changed or removed (with a note in
 /// `conformance/CHANGES.md`).
-pub const SUITE_VERSION: u32 = 6;
+pub const SUITE_VERSION: u32 = 7;
 
 // ---------------------------------------------------------------------------------
 // Vectors

@@ -79,6 +79,50 @@ pub(crate) fn valid_predictive(b: &mut Builder) {
             &clip,
         );
     }
+    for after_raw in [false, true] {
+        // A state exactly 2^16 at a renormalisation check early in the stream, after a
+        // symbol or after an escape's raw bits: spec 5.3.5 shifts a word in only while
+        // x < 2^16, and a decoder that also does at 2^16 (an easy off-by-one) reads
+        // the rest of the stream out of step. Such states are rare (about one residual
+        // draw in a thousand holds one), so draws are searched, from a fixed seed, for
+        // the first with one in the first half of the rows. For the raw case half the
+        // residuals are escapes and half are 0: the state after a raw read is 2^16 only
+        // when the encoder met it there, which is after it coded a 0 of the same state.
+        // (Model 1 for the symbol case; for the raw case model 30, whose q = 0 takes
+        // 32664 of 2^15, where such states come about four times as often.)
+        let model = if after_raw { 30 } else { 1 };
+        let (rows, cols) = (64usize, vec![[128, 0, model], [120, 1, model], [136, 2, model], [128, 0, model]]);
+        let mut rng = Rng::new(0x216 + after_raw as u64);
+        let draw = |rng: &mut Rng| match (after_raw, rng.chance(50)) {
+            (false, _) => small_q(rng),
+            (true, true) => 0,
+            (true, false) => (16 + rng.below(4000) as i32) * if rng.chance(50) { -1 } else { 1 },
+        };
+        let q = (0..100_000)
+            .map(|_| (0..rows * cols.len()).map(|_| draw(&mut rng)).collect::<Vec<i32>>())
+            .find(|q| {
+                let stream = rans::encode(&cols, rows, q);
+                let (back, at_low) = rans::decode_traced(&cols, rows, &stream, rans::Renorm::Spec).expect("the generator's stream decodes");
+                assert_eq!(&back, q);
+                at_low.iter().any(|a| a.row < rows / 2 && a.after_raw == after_raw)
+                    && rans::decode_traced(&cols, rows, &stream, rans::Renorm::AtLow).map_or(true, |(b, _)| b != *q)
+            })
+            .expect("a draw with a state at 2^16 within 100000 tries");
+        let mut head = Head::new(0, 8, rows as u32 + 1, 4, vec![0, 1, 2, 3], 0, rows as u16, vec![0.5, -1.0, 2.0, 0.0]);
+        head.minor = 1;
+        let seg = Seg::predictive(1, rows as u16, None, Pred { cols, floats: vec![], q, stream: None });
+        let (name, what) = if after_raw {
+            ("v-pred-state-at-2-16-raw", "after an escape's raw bits (residuals 0 and escapes)")
+        } else {
+            ("v-pred-state-at-2-16", "after a symbol")
+        };
+        b.valid(
+            name,
+            &format!("a rANS state exactly 2^16 {what} in the first half of the stream (four columns of model {model}, 64 rows): no word is shifted in there, since renormalisation is while x < 2^16; a decoder that shifts at x <= 2^16 reads the rest of the stream out of step"),
+            &["R-PRED-7", "R-PRED-8"],
+            &Clip { head, skel: None, segs: vec![seg] },
+        );
+    }
     {
         let mut head = pred_head(21, 7, vec![6, 1, 4, 0, 2, 5, 3], 2, 10, 0xA2);
         head.bits = 1;

@@ -180,10 +180,34 @@ pub enum Fail {
 /// The residuals of a stream, by the decoder of spec 5.3.5 (the length rules of
 /// [R-PRED-4] are the caller's).
 pub fn decode(cols: &[[u8; 3]], rows: usize, stream: &[u8]) -> Result<Vec<i32>, Fail> {
+    decode_traced(cols, rows, stream, Renorm::Spec).map(|(q, _)| q)
+}
+
+/// When a decoder shifts in the next word.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Renorm {
+    /// Spec 5.3.5: while `x < 2^16`.
+    Spec,
+    /// The off-by-one a decoder can make: also at `x = 2^16`.
+    AtLow,
+}
+
+/// Where a state was exactly `2^16` at a renormalisation check (the spec shifts no
+/// word in there): its row, and whether the check followed a raw value (else a symbol).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AtLow {
+    pub row: usize,
+    pub after_raw: bool,
+}
+
+/// [`decode`] with every [`AtLow`] it met, and with the renormalisation rule `rule`.
+pub fn decode_traced(cols: &[[u8; 3]], rows: usize, stream: &[u8], rule: Renorm) -> Result<(Vec<i32>, Vec<AtLow>), Fail> {
     let c = cols.len();
     if cols.iter().all(|c| c[2] == 0) {
-        return Ok(vec![0; rows * c]);
+        return Ok((vec![0; rows * c], Vec::new()));
     }
+    let at_low = std::cell::RefCell::new(Vec::new());
+    let row_now = std::cell::Cell::new(0usize);
     let mut x = [0u64; 4];
     for (i, xi) in x.iter_mut().enumerate() {
         *xi = u32::from_le_bytes(stream[4 * i..4 * i + 4].try_into().expect("4 bytes")) as u64;
@@ -192,8 +216,11 @@ pub fn decode(cols: &[[u8; 3]], rows: usize, stream: &[u8]) -> Result<Vec<i32>, 
         }
     }
     let mut pos = 16usize;
-    let renorm = |x: &mut u64, pos: &mut usize| -> Result<(), Fail> {
-        if *x < LOW {
+    let renorm = |x: &mut u64, pos: &mut usize, after_raw: bool| -> Result<(), Fail> {
+        if *x == LOW {
+            at_low.borrow_mut().push(AtLow { row: row_now.get(), after_raw });
+        }
+        if *x < LOW || (rule == Renorm::AtLow && *x == LOW) {
             let w = stream.get(*pos..*pos + 2).ok_or(Fail::Short)?;
             *x = (*x << 16) | u16::from_le_bytes([w[0], w[1]]) as u64;
             *pos += 2;
@@ -203,12 +230,13 @@ pub fn decode(cols: &[[u8; 3]], rows: usize, stream: &[u8]) -> Result<Vec<i32>, 
     let uniform = |x: &mut u64, pos: &mut usize, k: u32| -> Result<u32, Fail> {
         let v = (*x & ((1 << k) - 1)) as u32;
         *x >>= k;
-        renorm(x, pos)?;
+        renorm(x, pos, true)?;
         Ok(v)
     };
     let states = states(cols);
     let mut out = Vec::with_capacity(rows * c);
-    for _ in 0..rows {
+    for r in 0..rows {
+        row_now.set(r);
         for (j, col) in cols.iter().enumerate() {
             if col[2] == 0 {
                 out.push(0);
@@ -218,7 +246,7 @@ pub fn decode(cols: &[[u8; 3]], rows: usize, stream: &[u8]) -> Result<Vec<i32>, 
             let slot = x[st] & (SCALE - 1);
             let s = (0..71).rev().find(|&s| m.cum[s] <= slot).expect("cum[0] = 0");
             x[st] = m.f[s] * (x[st] >> 15) + slot - m.cum[s];
-            renorm(&mut x[st], &mut pos)?;
+            renorm(&mut x[st], &mut pos, false)?;
             let q = if s <= 30 {
                 let a = s.div_ceil(2) as i32;
                 if s % 2 == 1 {
@@ -249,7 +277,7 @@ pub fn decode(cols: &[[u8; 3]], rows: usize, stream: &[u8]) -> Result<Vec<i32>, 
     }
     match x.iter().position(|&v| v != LOW) {
         Some(i) => Err(Fail::Final(i)),
-        None => Ok(out),
+        None => Ok((out, at_low.into_inner())),
     }
 }
 
