@@ -179,6 +179,21 @@ fn rejections_name_their_byte() {
     assert_eq!(expand(&good, &tight), Err(CompactError::BadField { at: 6, what: "frame_count above the limit" }));
 }
 
+/// A one-frame file has no segment, so nothing may stand between its header and the
+/// CRC.
+#[test]
+fn a_file_without_segments_ends_at_its_crc() {
+    let mut file = tiny_file([0; 4], 5);
+    file.header.frame_count = 1;
+    file.segments.clear();
+    let sib = file.write().unwrap();
+    let good = to_compact(&sib, StreamChoice::Smaller).unwrap().bytes;
+    assert_eq!(expand(&good, &Limits::default()).unwrap(), sib);
+    let at = good.len() - 4;
+    let bad = recrc(good, |b| b.push(7));
+    assert_eq!(expand(&bad, &Limits::default()), Err(CompactError::TrailingData(at)));
+}
+
 /// A run of zeros longer than the rows left is refused (P-2): a 4-row column whose
 /// stream is one run of 8.
 #[test]
