@@ -104,18 +104,22 @@ fn inspect_json_describes_every_segment() {
 }
 
 /// A reader that goes away (`sibap inspect f.sib | head`) ends `sibap` quietly, not
-/// with a panic and a backtrace on stderr. The pipe's read end is closed before the
-/// child writes, so its first line meets a closed pipe every time.
+/// with a panic and a backtrace on stderr. The child's stdout is a socket whose other
+/// end is closed before the child starts, so its first line meets a closed reader
+/// every time (with a pipe closed after `spawn`, a fast child could write first).
 #[cfg(unix)]
 #[test]
 fn a_closed_stdout_pipe_ends_without_a_panic() {
+    use std::os::fd::OwnedFd;
+    use std::os::unix::net::UnixStream;
     use std::os::unix::process::ExitStatusExt;
     use std::process::Stdio;
     let dir = temp_dir("sigpipe");
     let (sib, _) = sample_file(&dir);
     for args in [vec!["inspect".into(), sib.clone().into_os_string()], vec!["demo".into()]] {
-        let mut child = sibap().args(&args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-        drop(child.stdout.take());
+        let (reader, writer) = UnixStream::pair().unwrap();
+        drop(reader);
+        let child = sibap().args(&args).stdout(Stdio::from(OwnedFd::from(writer))).stderr(Stdio::piped()).spawn().unwrap();
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
