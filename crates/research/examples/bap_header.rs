@@ -18,8 +18,7 @@
 
 use sibap::SibFile;
 use sibap_encoder::predictive::{encode_predictive, PredictiveOptions};
-use sibap_motion::metrics::Reference;
-use sibap_research::evaluation::{baseline_at_def_scaled, compared_bytes, lever_scales};
+use sibap_research::evaluation::{compared_bytes, lever_baseline_at_def_of};
 use std::path::Path;
 
 fn fail(what: String) -> ! {
@@ -40,8 +39,7 @@ fn main() {
         sibap_motion::units::resolve(&mut m, None);
         let out = encode_predictive(&m, &PredictiveOptions::default()).unwrap_or_else(|e| fail(format!("{p}: {e}")));
         let bytes = compared_bytes(&out) as usize;
-        let reference = Reference::new(&m).unwrap_or_else(|e| fail(format!("{p}: {e}")));
-        let base = baseline_at_def_scaled(&m, &reference, out.report.def, lever_scales(&m)).encoded.bytes.len();
+        let base = lever_baseline_at_def_of(&m, &out).unwrap_or_else(|e| fail(format!("{p}: {e}"))).encoded.bytes.len();
         let file = SibFile::read(&out.bytes, &Default::default()).unwrap_or_else(|e| fail(format!("{p}: {e}")));
         let h = &file.header;
         let big_m = h.source_dofs as usize;

@@ -11,13 +11,12 @@
 //! Each clip is encoded by the predictive encoder (DEF <= `--def`, 2 cm unless given,
 //! or max error <= `--max-error`; degrees for BAP files; step weights `--weights`,
 //! the encoder's default `for-goal` unless given), then the baseline with lever-weighted steps is
-//! matched to the DEF the predictive file reached (`evaluation::baseline_at_def_scaled`,
+//! matched to the DEF the predictive file reached (`evaluation::lever_baseline_at_def_of`,
 //! as `sibap compare` does). Sizes exclude the optional `skel` chunk, as in `compare`.
 
 use sibap_encoder::predictive::{encode_predictive, PredictiveOptions, StepWeights};
 use sibap_encoder::Goal;
-use sibap_motion::metrics::Reference;
-use sibap_research::evaluation::{baseline_at_def_scaled, lever_scales};
+use sibap_research::evaluation::lever_baseline_at_def_of;
 
 /// The value after `flag` in `args`, removed with it.
 fn take(args: &mut Vec<String>, flag: &str) -> Option<String> {
@@ -70,8 +69,7 @@ fn main() {
             std::process::exit(1)
         });
         let pred = sibap_research::evaluation::compared_bytes(&out) as usize;
-        let reference = Reference::new(&m).expect("the motion poses");
-        let base = baseline_at_def_scaled(&m, &reference, out.report.def, lever_scales(&m));
+        let base = lever_baseline_at_def_of(&m, &out).expect("the motion poses");
         let ratio = pred as f64 / base.encoded.bytes.len() as f64;
         ratios.push(ratio);
         total_pred += pred;

@@ -28,8 +28,8 @@
 //! the compact bytes only for the compact layer; a rule of the expansion reports the
 //! expansion's offset.
 
-use crate::prefix_mode::{self, STREAM_SLACK, SYMBOLS, ZERO_RUN, ZERO_RUNS};
-use sibap::format::{CodingMode, FrameRate, Profile, DONE, SEGM};
+use crate::prefix_mode::{self, PrefixCode, MAX_CODE_BITS, STREAM_SLACK, ZERO_RUN, ZERO_RUNS};
+use sibap::format::{bit, CodingMode, FrameRate, Profile, DONE, SEGM};
 use sibap::model::SegmentBody;
 use sibap::predictive::{encode_residuals, residual_of, ColumnCoding, Predictor, COLUMN_PARAMS};
 use sibap::{FileHeader, Limits, SibError, SibFile};
@@ -134,14 +134,6 @@ fn put_gaps(out: &mut Vec<u8>, ks: &[usize]) {
     }
 }
 
-fn mask_of(ks: &[usize], bits: usize) -> Vec<u8> {
-    let mut mask = vec![0u8; bits.div_ceil(8)];
-    for &k in ks {
-        mask[k / 8] |= 1 << (k % 8);
-    }
-    mask
-}
-
 /// The SIB file's chunk payloads of type `SEGM`, in order (the file is valid).
 fn segment_payloads(bytes: &[u8]) -> Vec<&[u8]> {
     let mut at = sibap::format::SIGNATURE.len();
@@ -200,7 +192,7 @@ pub fn to_compact(sib: &[u8], choice: StreamChoice) -> Result<Compacted, Compact
     if dof_list {
         put_gaps(&mut out, &coded);
     } else {
-        out.extend_from_slice(&mask_of(&coded, big_m));
+        out.extend_from_slice(&h.dof_mask());
     }
     if order_listed {
         for &k in &h.column_order {
@@ -209,7 +201,7 @@ pub fn to_compact(sib: &[u8], choice: StreamChoice) -> Result<Compacted, Compact
     }
     let values: Vec<usize> = if pose == POSE_ALL { (0..big_m).collect() } else { stored.clone() };
     match pose {
-        POSE_MASK => out.extend_from_slice(&mask_of(&stored, big_m)),
+        POSE_MASK => out.extend_from_slice(&h.pose_mask()),
         POSE_LIST => {
             put_uv(&mut out, stored.len() as u64);
             put_gaps(&mut out, &stored);
@@ -327,39 +319,7 @@ impl<'a> Reader<'a> {
         if bits % 8 != 0 && mask[bits / 8] >> (bits % 8) != 0 {
             return Err(CompactError::BadField { at, what });
         }
-        Ok((0..bits).filter(|&k| mask[k / 8] >> (k % 8) & 1 == 1).collect())
-    }
-}
-
-/// One model's canonical code for decoding: per length, the first code and where its
-/// symbols start in `sorted` (symbols by length, then by value).
-struct Canonical {
-    first: [u32; 16],
-    count: [u32; 16],
-    start: [u32; 16],
-    sorted: [u8; SYMBOLS],
-}
-
-impl Canonical {
-    fn new(model: u8) -> Canonical {
-        let lengths = &prefix_mode::code(model).lengths;
-        let mut c = Canonical { first: [0; 16], count: [0; 16], start: [0; 16], sorted: [0; SYMBOLS] };
-        for &l in lengths {
-            c.count[l as usize] += 1;
-        }
-        let (mut code, mut at) = (0u32, 0u32);
-        for len in 1..16 {
-            code = (code + c.count[len - 1]) << 1;
-            c.first[len] = code;
-            c.start[len] = at;
-            at += c.count[len];
-        }
-        let mut fill = c.start;
-        for (s, &l) in lengths.iter().enumerate() {
-            c.sorted[fill[l as usize] as usize] = s as u8;
-            fill[l as usize] += 1;
-        }
-        c
+        Ok((0..bits).filter(|&k| bit(mask, k)).collect())
     }
 }
 
@@ -381,12 +341,12 @@ impl Bits<'_> {
     fn read(&mut self, n: u32) -> Result<u32, CompactError> {
         (0..n).try_fold(0u32, |v, _| Ok(v << 1 | self.next()?))
     }
-    fn symbol(&mut self, code: &Canonical) -> Result<usize, CompactError> {
+    fn symbol(&mut self, code: &PrefixCode) -> Result<usize, CompactError> {
         let mut v = 0u32;
-        for len in 1..16 {
+        for len in 1..=MAX_CODE_BITS as usize {
             v = v << 1 | self.next()?;
-            if v.wrapping_sub(code.first[len]) < code.count[len] {
-                return Ok(code.sorted[(code.start[len] + v - code.first[len]) as usize] as usize);
+            if let Some(s) = code.symbol_of_code(v, len) {
+                return Ok(s);
             }
         }
         // Not reached: the codes are complete (`codes_are_complete`), so every 15-bit
@@ -408,11 +368,11 @@ fn prefix_residuals(columns: &[ColumnCoding], rows: usize, stream: &[u8], base: 
     let mut out = vec![0i32; rows * c];
     let mut bits = Bits { bytes: stream, base, bit: 0 };
     for (j, col) in columns.iter().enumerate().filter(|(_, col)| col.model != 0) {
-        let code = Canonical::new(col.model);
+        let code = prefix_mode::code(col.model);
         let mut t = 0;
         while t < rows {
             let first_bit = bits.bit;
-            let s = bits.symbol(&code)?;
+            let s = bits.symbol(code)?;
             if s >= ZERO_RUN {
                 let run = ZERO_RUNS[s - ZERO_RUN];
                 if t + run > rows {
@@ -616,17 +576,16 @@ mod tests {
     }
 
     #[test]
-    fn canonical_tables_decode_every_code_of_every_model() {
+    fn the_bit_reader_decodes_every_code_of_every_model() {
         for model in 1..=240u8 {
             let code = prefix_mode::code(model);
-            let canon = Canonical::new(model);
-            for s in 0..SYMBOLS {
+            for s in 0..prefix_mode::SYMBOLS {
                 let len = code.lengths[s] as u32;
                 // The code, left-aligned in a byte string, read back.
                 let v = code.codes[s] << (32 - len);
                 let bytes = v.to_be_bytes();
                 let mut bits = Bits { bytes: &bytes, base: 0, bit: 0 };
-                assert_eq!(bits.symbol(&canon).unwrap(), s, "model {model} symbol {s}");
+                assert_eq!(bits.symbol(code).unwrap(), s, "model {model} symbol {s}");
                 assert_eq!(bits.bit, len as usize);
             }
         }

@@ -492,6 +492,14 @@ pub fn baseline_at_def(motion: &Motion, reference: &Reference, target_def: f64) 
     baseline_at_def_scaled(motion, reference, target_def, baseline::uniform_scales(motion.dof_count()))
 }
 
+/// The lever-weighted baseline ([`lever_scales`]) matched to the DEF that `encoded`, a
+/// SIB encoding of `motion`, reached: the comparison of issue 14's parts 4 and 5
+/// (`examples/predictive_ratio.rs`, `bap_header.rs`, `compact_container.rs`).
+pub fn lever_baseline_at_def_of(motion: &Motion, encoded: &codec::Encoded) -> Result<BaselineMatch, SkeletonError> {
+    let reference = Reference::new(motion)?;
+    Ok(baseline_at_def_scaled(motion, &reference, encoded.report.def, lever_scales(motion)))
+}
+
 /// Per-DOF step scales inversely proportional to how far each DOF moves the joints
 /// ([`sibap_motion::kinematics::dof_sensitivities`]): the predictive encoder's allocation.
 pub fn lever_scales(motion: &Motion) -> Vec<f32> {

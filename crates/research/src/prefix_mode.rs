@@ -319,6 +319,13 @@ impl PrefixCode {
         pc
     }
 
+    /// The symbol whose code is the `len`-bit value `code`, if one is (canonical
+    /// decoding a bit at a time, as a checking reader does it).
+    pub fn symbol_of_code(&self, code: u32, len: usize) -> Option<usize> {
+        let i = code.wrapping_sub(self.first_code[len]);
+        (i < self.count[len]).then(|| self.sorted[(self.offset[len] + i) as usize] as usize)
+    }
+
     /// The symbol whose code starts `peek` (the next `MAX_CODE_BITS` bits, first bit
     /// highest) and its length.
     #[inline]

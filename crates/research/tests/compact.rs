@@ -10,9 +10,8 @@ use sibap::predictive::{ColumnCoding, Predictor};
 use sibap::{FileHeader, Limits, SibFile};
 use sibap_encoder::predictive::{encode_predictive, PredictiveOptions};
 use sibap_encoder::{encode, EncodeOptions};
-use sibap_motion::metrics::Reference;
 use sibap_research::compact::{decode, expand, to_compact, CompactError, StreamChoice, MAGIC};
-use sibap_research::evaluation::{baseline_at_def_scaled, lever_scales};
+use sibap_research::evaluation::lever_baseline_at_def_of;
 
 fn bits(v: &[f32]) -> Vec<u32> {
     v.iter().map(|x| x.to_bits()).collect()
@@ -125,8 +124,7 @@ fn compact_files_beat_the_baseline_on_every_corpus_bap_file() {
             sizes.push(c.bytes.len());
         }
         assert!(sizes[2] <= sizes[0].min(sizes[1]), "{name}: the smaller stream per segment is no larger: {sizes:?}");
-        let reference = Reference::new(&m).expect("a reference");
-        let base = baseline_at_def_scaled(&m, &reference, out.report.def, lever_scales(&m)).encoded.bytes.len();
+        let base = lever_baseline_at_def_of(&m, &out).expect("a reference").encoded.bytes.len();
         assert!(sizes[2] < base, "{name}: compact {} bytes, baseline {base}", sizes[2]);
     }
 }
