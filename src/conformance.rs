@@ -13,7 +13,7 @@ use crate::prelude::*;
 use crate::ErrorCode;
 
 /// The spec version this crate implements and the suite tests.
-pub const SPEC_VERSION: &str = "SIB 1.3";
+pub const SPEC_VERSION: &str = "SIB 1.4";
 
 /// Values as raw little-endian `f32` bytes (the suite's output format, spec 7.1).
 pub fn f32_bytes(values: &[f32]) -> Vec<u8> {
@@ -63,7 +63,7 @@ pub struct Manifest {
     pub suite: String,
     /// The suite's version, raised whenever a vector or an expectation changes.
     pub suite_version: u32,
-    /// The spec version the suite tests, e.g. `SIB 1.3` ([`SPEC_VERSION`]).
+    /// The spec version the suite tests, e.g. `SIB 1.4` ([`SPEC_VERSION`]).
     pub spec: String,
     /// How outputs are compared: `bit-exact` (spec R-DEC-1) unless a vector states a
     /// tolerance.

@@ -26,8 +26,10 @@ use crate::format::*;
 use crate::kernels;
 use crate::limits::Limits;
 use crate::predictive::{
-    check_stream_into, has_stream, step_of_code, ColumnCoding, Predictor, RowDecoder, RowPosition, MODEL_COUNT, RESIDUAL_CACHE_BYTES, STREAM_HEAD,
+    check_stream_into, has_stream, step_of_code, ColumnCoding, Predictor, ResidualCoder, RowDecoder, RowPosition, MODEL_COUNT, RESIDUAL_CACHE_BYTES,
+    STREAM_HEAD,
 };
+use crate::prefix::{check_prefix_stream, CodeSet, Cursor, PrefixRows, CODE_SET_BYTES};
 use crate::skel::parse_skel;
 use crate::skel::Skeleton;
 
@@ -373,17 +375,18 @@ struct DeferredPredictive {
     stream_from: usize,
     stream_at: u64,
     cached_rows: usize,
+    coder: ResidualCoder,
     resume: RowPosition,
 }
 
 impl DeferredPredictive {
     fn hold(pp: PredictivePlan<'_>, payload_len: usize) -> Self {
-        let PredictivePlan { groups, columns, slots, stream, stream_at, cached_rows, resume } = pp;
-        DeferredPredictive { groups, columns, slots, stream_from: payload_len - stream.len(), stream_at, cached_rows, resume: resume.get() }
+        let PredictivePlan { groups, columns, slots, stream, stream_at, cached_rows, coder, resume } = pp;
+        DeferredPredictive { groups, columns, slots, stream_from: payload_len - stream.len(), stream_at, cached_rows, coder, resume: resume.get() }
     }
     fn plan(self, payload: &[u8]) -> PredictivePlan<'_> {
-        let DeferredPredictive { groups, columns, slots, stream_from, stream_at, cached_rows, resume } = self;
-        PredictivePlan { groups, columns, slots, stream: &payload[stream_from..], stream_at, cached_rows, resume: core::cell::Cell::new(resume) }
+        let DeferredPredictive { groups, columns, slots, stream_from, stream_at, cached_rows, coder, resume } = self;
+        PredictivePlan { groups, columns, slots, stream: &payload[stream_from..], stream_at, cached_rows, coder, resume: core::cell::Cell::new(resume) }
     }
 }
 
@@ -402,8 +405,11 @@ struct PredictivePlan<'p> {
     stream_at: u64,
     /// Rows whose residuals the checking pass left in `Body::residuals`.
     cached_rows: usize,
-    /// Where decoding resumes after the cached rows (the stream was checked whole);
-    /// a pull plan moves it on after each row past the cache.
+    /// Mode 2 or mode 3.
+    coder: ResidualCoder,
+    /// Mode 2: where decoding resumes after the cached rows (the stream was checked
+    /// whole); a pull plan moves it on after each row past the cache. (Mode 3 keeps
+    /// its column positions in `Body::prefix_resume`.)
     resume: core::cell::Cell<RowPosition>,
 }
 
@@ -431,6 +437,13 @@ struct Body {
     residuals: Vec<i32>,
     row: Vec<i32>,
     prev: Vec<f32>,
+    /// Mode 3: the prefix codes of the models in use (built once per decoder), each
+    /// coded column's stream position after the cached rows (a pull run moves it on),
+    /// and a copy a whole-segment run reads from (so an overflow dry run moves
+    /// nothing).
+    codes: CodeSet,
+    prefix_resume: Vec<Cursor>,
+    prefix_work: Vec<Cursor>,
     /// Whether the SIMD kernels run (`kernels::available()`); otherwise the scalar loops.
     simd: bool,
     /// `Limits::max_alloc_bytes`, charged before a predictive segment's buffers grow.
@@ -611,6 +624,9 @@ impl Machine {
                     residuals: Vec::new(),
                     row: Vec::new(),
                     prev: Vec::new(),
+                    codes: CodeSet::default(),
+                    prefix_resume: Vec::new(),
+                    prefix_work: Vec::new(),
                     deferred: None,
                     simd: use_simd(&self.opts),
                     max_alloc: limits.max_alloc_bytes,
@@ -733,7 +749,7 @@ impl Body {
                 d.q += len;
                 row
             }
-            CodingMode::Predictive => &data[4 * r * f..4 * (r + 1) * f],
+            CodingMode::Predictive | CodingMode::PredictivePrefix => &data[4 * r * f..4 * (r + 1) * f],
         };
         let index = d.first_frame + r as u32;
         let plan = SegmentPlan {
@@ -784,7 +800,11 @@ impl Body {
             return err(ErrorCode::BadRowCount, base + 4, format!("row_count is {rows}, expected {want_rows}"));
         }
         let mode = CodingMode::from_code(mode).ok_or_else(|| {
-            SibError::new(ErrorCode::UnknownCodingMode, base + 6, format!("coding mode {mode} is not defined in SIB 1.3 (0 dense, 1 sparse, 2 predictive)"))
+            SibError::new(
+                ErrorCode::UnknownCodingMode,
+                base + 6,
+                format!("coding mode {mode} is not defined in SIB 1.4 (0 dense, 1 sparse, 2 predictive, 3 predictive with prefix codes)"),
+            )
         })?;
         if flags & !1 != 0 {
             return err(ErrorCode::BadField, base + 7, format!("segment flags {flags:#04x} set reserved bits"));
@@ -793,7 +813,7 @@ impl Body {
         if table_len > 1usize << bits {
             return err(ErrorCode::BadTableLen, base + 8, format!("table_len {table_len} exceeds 2^{bits}"));
         }
-        if mode == CodingMode::Predictive && table_len != 0 {
+        if mode.is_predictive() && table_len != 0 {
             return err(ErrorCode::BadTableLen, base + 8, format!("a predictive segment has no table; table_len is {table_len}, must be 0"));
         }
         let anchored = flags & 1 == 1;
@@ -811,7 +831,7 @@ impl Body {
                     return err(ErrorCode::BadLength, base, format!("sparse SEGM payload is {} bytes, at least {least} needed", p.len()));
                 }
             }
-            CodingMode::Predictive => {
+            CodingMode::Predictive | CodingMode::PredictivePrefix => {
                 let least = predictive_payload_len(m, f, rows, anchored, 0);
                 if p.len() < least {
                     return err(ErrorCode::BadLength, base, format!("predictive SEGM payload is {} bytes, at least {least} needed", p.len()));
@@ -873,8 +893,9 @@ impl Body {
                     return err(ErrorCode::BadLength, data_at + q as u64, format!("{} bytes left after the last sparse row", data.len() - q));
                 }
             }
-            CodingMode::Predictive => {
-                let (plan, max_value) = self.plan_predictive(data, data_at, base, rows)?;
+            CodingMode::Predictive | CodingMode::PredictivePrefix => {
+                let coder = if mode == CodingMode::Predictive { ResidualCoder::Rans } else { ResidualCoder::Prefix };
+                let (plan, max_value) = self.plan_predictive(data, data_at, base, rows, coder)?;
                 let data = &data[3 * (m - f)..];
                 return Ok(Some(SegmentPlan {
                     first_frame,
@@ -899,7 +920,14 @@ impl Body {
     /// stream position after them; the rest are decoded again, one row at a time, as
     /// the rows are output (spec 7.2: "or it decodes the stream twice"). Returns the
     /// plan and the largest |value| one row can add.
-    fn plan_predictive<'p>(&mut self, data: &'p [u8], data_at: u64, base: u64, rows: usize) -> Result<(PredictivePlan<'p>, f64), SibError> {
+    fn plan_predictive<'p>(
+        &mut self,
+        data: &'p [u8],
+        data_at: u64,
+        base: u64,
+        rows: usize,
+        coder: ResidualCoder,
+    ) -> Result<(PredictivePlan<'p>, f64), SibError> {
         let h = &self.header;
         let (m, f) = (h.coded_dofs(), h.fdf as usize);
         let mut columns = Vec::with_capacity(m - f);
@@ -918,13 +946,17 @@ impl Body {
         let max_abs = check_finite(floats, data_at + floats_at as u64, "float column")?;
         let stream_at = floats_at + 4 * rows * f;
         let stream = &data[stream_at..];
-        let ok = if has_stream(&columns) { stream.len() >= STREAM_HEAD && (stream.len() - STREAM_HEAD) % 2 == 0 } else { stream.is_empty() };
+        let ok = match (has_stream(&columns), coder) {
+            (false, _) => stream.is_empty(),
+            (true, ResidualCoder::Rans) => stream.len() >= STREAM_HEAD && (stream.len() - STREAM_HEAD) % 2 == 0,
+            (true, ResidualCoder::Prefix) => !stream.is_empty(),
+        };
         if !ok {
-            return err(
-                ErrorCode::BadLength,
-                base,
-                format!("predictive stream is {} bytes; it must be empty without models, else 16 plus an even count", stream.len()),
-            );
+            let rule = match coder {
+                ResidualCoder::Rans => "16 plus an even count",
+                ResidualCoder::Prefix => "at least 1 byte",
+            };
+            return err(ErrorCode::BadLength, base, format!("predictive stream is {} bytes; it must be empty without models, else {rule}", stream.len()));
         }
         let stream_at = data_at + stream_at as u64;
         let c = columns.len();
@@ -932,7 +964,11 @@ impl Body {
         let cached_rows = if has_stream(&columns) && c > 0 { rows.min(RESIDUAL_CACHE_BYTES / (4 * c)) } else { 0 };
         // Budget (spec 8): the cache, one row, the column plans; charged before they
         // are allocated, with the state charged at HEAD.
-        let need = body_state_bytes(h.source_dofs as usize) + 4 * (cached_rows * c) as u64 + PREDICTIVE_BYTES_PER_COLUMN * c as u64;
+        let prefix = match coder {
+            ResidualCoder::Rans => 0,
+            ResidualCoder::Prefix => CODE_SET_BYTES + 2 * core::mem::size_of::<Cursor>() as u64 * c as u64,
+        };
+        let need = body_state_bytes(h.source_dofs as usize) + 4 * (cached_rows * c) as u64 + PREDICTIVE_BYTES_PER_COLUMN * c as u64 + prefix;
         if need > self.max_alloc {
             return err(
                 ErrorCode::LimitExceeded,
@@ -958,10 +994,19 @@ impl Body {
         // `row` is zero at the model-0 columns, which no row writes.
         self.row.clear();
         self.row.resize(c, 0);
-        let resume = check_stream_into(&columns, rows, stream, stream_at, &slots, &mut self.residuals, cached_rows, &mut self.row)?;
+        let resume = match coder {
+            ResidualCoder::Rans => check_stream_into(&columns, rows, stream, stream_at, &slots, &mut self.residuals, cached_rows, &mut self.row)?,
+            ResidualCoder::Prefix => {
+                // Mode 3 keeps each column's position at the cache's end in `Body`
+                // (`prefix_resume`), not in the plan's `RowPosition`.
+                self.codes.prepare(&columns);
+                check_prefix_stream(&columns, &self.codes, rows, stream, stream_at, &slots, c, &mut self.residuals, cached_rows, &mut self.prefix_resume)?;
+                RowPosition::default()
+            }
+        };
         // Only the float columns count for the overflow pre-check: a predicted column
         // cannot overflow (|q·step| < 2^41, spec 5.3.2).
-        Ok((PredictivePlan { groups, columns, slots, stream, stream_at, cached_rows, resume: core::cell::Cell::new(resume) }, max_abs))
+        Ok((PredictivePlan { groups, columns, slots, stream, stream_at, cached_rows, coder, resume: core::cell::Cell::new(resume) }, max_abs))
     }
 
     fn load_table(&mut self, table: &[u8], width: usize) {
@@ -1035,7 +1080,7 @@ impl Body {
         match plan.mode {
             CodingMode::Dense => self.run_dense_rows(plan, pose, rows),
             CodingMode::Sparse => self.run_sparse_rows(plan, pose, rows),
-            CodingMode::Predictive => self.run_predictive_rows(plan, pose, rows),
+            CodingMode::Predictive | CodingMode::PredictivePrefix => self.run_predictive_rows(plan, pose, rows),
         }
     }
 
@@ -1060,6 +1105,14 @@ impl Body {
         // Rows past the cached ones: decoded again from where the cache ends, one row
         // at a time into `row` (entries of model-0 columns stay 0).
         let mut rest = RowDecoder::resume_to(&pp.columns, pp.stream, pp.stream_at, pp.resume.get(), Some(&pp.slots));
+        let prefix_rows = PrefixRows::new(&pp.columns, &self.codes, pp.stream, &pp.slots);
+        let cursors = if plan.pull {
+            &mut self.prefix_resume
+        } else {
+            self.prefix_work.clear();
+            self.prefix_work.extend_from_slice(&self.prefix_resume);
+            &mut self.prefix_work
+        };
         let row = &mut self.row;
         row.clear();
         row.resize(c, 0);
@@ -1073,8 +1126,13 @@ impl Body {
                 &self.residuals[at_row * c..(at_row + 1) * c]
             } else {
                 // The checking pass read these same bytes without error.
-                let ok = rest.next_row(row);
-                debug_assert!(ok.is_ok(), "a checked stream decodes again");
+                match pp.coder {
+                    ResidualCoder::Rans => {
+                        let ok = rest.next_row(row);
+                        debug_assert!(ok.is_ok(), "a checked stream decodes again");
+                    }
+                    ResidualCoder::Prefix => prefix_rows.next_row(cursors, row),
+                }
                 &row[..]
             };
             let (q_previous, q) = q.split_at(previous.len());
@@ -1932,8 +1990,14 @@ pub struct ChunkInfo {
 /// first framing problem, returning what was listed and the error.
 pub fn list_chunks(bytes: &[u8], limits: &Limits) -> (Vec<ChunkInfo>, Option<SibError>) {
     let mut out = Vec::new();
-    if bytes.len() < 8 || bytes[..8] != SIGNATURE {
+    // As the decoders (spec 3.1): a wrong byte is BAD_SIGNATURE, a proper prefix of
+    // the signature TRUNCATED at the file length.
+    let head = &bytes[..bytes.len().min(8)];
+    if head != &SIGNATURE[..head.len()] {
         return (out, Some(SibError::new(ErrorCode::BadSignature, 0, "not a SIB file")));
+    }
+    if bytes.len() < 8 {
+        return (out, Some(SibError::new(ErrorCode::Truncated, bytes.len() as u64, "the input ends inside the signature")));
     }
     let mut at = 8usize;
     while at < bytes.len() {

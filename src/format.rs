@@ -68,6 +68,9 @@ pub const VERSION_MINOR_PREDICTIVE: u8 = 1;
 pub const VERSION_MINOR_MASKED_POSE: u8 = 2;
 /// The minor version a file with sorted columns (`COLUMNS_SORTED`) declares: 1.3.
 pub const VERSION_MINOR_SORTED_COLUMNS: u8 = 3;
+/// `version_minor` of a file with a mode-3 segment (SIB 1.4, spec 5.4; covers the
+/// earlier additions).
+pub const VERSION_MINOR_PREFIX: u8 = 4;
 /// Bit 7 of the `HEAD` `profile` byte (SIB 1.2, R-HEAD-15): `initial_pose` is stored as
 /// a `pose_mask` and the values of its set bits only.
 pub const POSE_MASKED: u8 = 0x80;
@@ -106,7 +109,7 @@ impl Profile {
 }
 
 /// `mode` field of `SEGM` (R-SEG-3). Later versions may define more modes (1.1 added
-/// `Predictive`), so the enum is `#[non_exhaustive]`.
+/// `Predictive`, 1.4 `PredictivePrefix`), so the enum is `#[non_exhaustive]`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[repr(u8)]
@@ -119,15 +122,35 @@ pub enum CodingMode {
     /// SIB 1.1: uniform quantization of a per-column prediction residual, static
     /// models, interleaved rANS (spec 5.3).
     Predictive = 2,
+    /// SIB 1.4: mode 2's columns and residuals, coded with static prefix codes
+    /// instead of rANS (spec 5.4), so a decoder can look up several residuals at once.
+    PredictivePrefix = 3,
 }
 
 impl CodingMode {
+    /// Whether the segment is predictive (mode 2 or 3: columns, floats, a residual
+    /// stream; spec 5.3, 5.4).
+    pub fn is_predictive(self) -> bool {
+        matches!(self, CodingMode::Predictive | CodingMode::PredictivePrefix)
+    }
+
+    /// A short lower-case name for reports: `dense`, `sparse`, `predictive`, `prefix`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CodingMode::Dense => "dense",
+            CodingMode::Sparse => "sparse",
+            CodingMode::Predictive => "predictive",
+            CodingMode::PredictivePrefix => "prefix",
+        }
+    }
+
     /// The mode stored as `code`, if this version defines it.
     pub fn from_code(code: u8) -> Option<CodingMode> {
         match code {
             0 => Some(CodingMode::Dense),
             1 => Some(CodingMode::Sparse),
             2 => Some(CodingMode::Predictive),
+            3 => Some(CodingMode::PredictivePrefix),
             _ => None,
         }
     }

@@ -170,9 +170,13 @@ pub mod model;
 // The model reader's own skel parser and rANS decoder, written from the spec (issue 16).
 #[cfg(feature = "binrw")]
 mod model_rans;
+// The model reader's own mode-3 (prefix code) stream reader, written from the spec.
+#[cfg(feature = "binrw")]
+mod model_prefix;
 #[cfg(feature = "binrw")]
 mod model_skel;
 pub mod predictive;
+pub mod prefix;
 pub mod skel;
 #[cfg(feature = "binrw")]
 pub mod validator;

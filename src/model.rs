@@ -20,7 +20,10 @@ use crate::error::{err, ErrorCode, SibError};
 use crate::format::FrameRate;
 use crate::format::*;
 use crate::limits::Limits;
-use crate::predictive::{apply_row, check_stream, encode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, RowDecoder, MODEL_COUNT, STREAM_HEAD};
+use crate::predictive::{
+    apply_row, check_stream, encode_residuals, has_stream, step_of_code, ColumnCoding, Predictor, ResidualCoder, RowDecoder, MODEL_COUNT, STREAM_HEAD,
+};
+use crate::prefix::encode_prefix_stream;
 use crate::skel::write_skel;
 use crate::skel::Skeleton;
 
@@ -86,6 +89,8 @@ pub enum SegmentBody {
         floats: Vec<f32>,
         /// `rows * (m - F)` quantized residuals, row by row.
         residuals: Vec<i32>,
+        /// How the residuals are coded: mode 2 (rANS) or mode 3 (prefix codes).
+        coder: ResidualCoder,
     },
 }
 
@@ -110,7 +115,7 @@ impl Segment {
         match self.body {
             SegmentBody::Dense { .. } => CodingMode::Dense,
             SegmentBody::Sparse { .. } => CodingMode::Sparse,
-            SegmentBody::Predictive { .. } => CodingMode::Predictive,
+            SegmentBody::Predictive { coder, .. } => coder.mode(),
         }
     }
 
@@ -124,14 +129,23 @@ impl Segment {
             SegmentBody::Sparse { floats, indices, .. } => {
                 sparse_payload_len(m, w, self.rows as usize, self.table.len(), self.anchor.is_some(), floats.len(), indices.len())
             }
-            SegmentBody::Predictive { columns, residuals, .. } => {
-                // (Only a consistent model has a stream: `encode_residuals` needs one
+            SegmentBody::Predictive { columns, residuals, coder, .. } => {
+                // (Only a consistent model has a stream: the stream writers need one
                 // residual per row and column.)
                 let consistent = residuals.len() == self.rows as usize * columns.len();
-                let stream = if consistent { encode_residuals(columns, self.rows as usize, residuals).map_or(0, |s| s.len()) } else { 0 };
+                let stream = if consistent { encode_stream(*coder, columns, self.rows as usize, residuals).map_or(0, |s| s.len()) } else { 0 };
                 predictive_payload_len(m, f, self.rows as usize, self.anchor.is_some(), stream) + 4 * self.table.len()
             }
         }
+    }
+}
+
+/// The stream of a predictive segment's residuals: mode 2's rANS or mode 3's prefix
+/// codes.
+fn encode_stream(coder: ResidualCoder, columns: &[ColumnCoding], rows: usize, residuals: &[i32]) -> Result<Vec<u8>, crate::predictive::Unencodable> {
+    match coder {
+        ResidualCoder::Rans => encode_residuals(columns, rows, residuals),
+        ResidualCoder::Prefix => encode_prefix_stream(columns, rows, residuals),
     }
 }
 
@@ -478,7 +492,7 @@ fn segment_fits(h: &FileHeader, seg: &Segment) -> Result<(), SibError> {
             count("indices", indices.len(), pi)?;
             indices_fit(indices)
         }
-        SegmentBody::Predictive { columns, floats, residuals } => {
+        SegmentBody::Predictive { columns, floats, residuals, .. } => {
             count("column codings", columns.len(), m - f)?;
             count("floats", floats.len(), rows * f)?;
             count("residuals", residuals.len(), rows * columns.len())
@@ -542,7 +556,7 @@ fn segment_payload(h: &FileHeader, seg: &Segment) -> Vec<u8> {
     let present = match &seg.body {
         SegmentBody::Dense { floats, indices } => 4 * floats.len() + w * indices.len(),
         SegmentBody::Sparse { masks, floats, indices } => masks.len() + 4 * floats.len() + w * indices.len(),
-        SegmentBody::Predictive { columns, floats, residuals } => 3 * columns.len() + 4 * floats.len() + residuals.len(),
+        SegmentBody::Predictive { columns, floats, residuals, .. } => 3 * columns.len() + 4 * floats.len() + residuals.len(),
     };
     let fixed = SEGM_FIXED + 4 * seg.anchor.as_ref().map_or(0, Vec::len) + 4 * seg.table.len();
     let mut out = IoCursor::new(Vec::with_capacity(fixed + present));
@@ -586,14 +600,14 @@ fn segment_payload(h: &FileHeader, seg: &Segment) -> Vec<u8> {
                 }
             }
         }
-        SegmentBody::Predictive { columns, floats, residuals } => {
+        SegmentBody::Predictive { columns, floats, residuals, coder } => {
             for c in columns {
                 binrw_never_fails([c.step_code, c.predictor as u8, c.model].write(&mut out));
             }
             binrw_never_fails(floats.write_le(&mut out));
             // Unencodable residuals (only in deliberately invalid models) write no stream.
             let stream = if residuals.len() == seg.rows as usize * columns.len() {
-                encode_residuals(columns, seg.rows as usize, residuals).unwrap_or_default()
+                encode_stream(*coder, columns, seg.rows as usize, residuals).unwrap_or_default()
             } else {
                 Vec::new()
             };
@@ -763,7 +777,7 @@ fn read_segment<'p>(p: &'p [u8], base: u64, h: &FileHeader, next_frame: u32, kee
     if sf.table_len as u64 > 1u64 << h.index_bits {
         return err(ErrorCode::BadTableLen, base + 8, "table_len over 2^b");
     }
-    if mode == CodingMode::Predictive && table_len != 0 {
+    if mode.is_predictive() && table_len != 0 {
         return err(ErrorCode::BadTableLen, base + 8, "a predictive segment has no table: table_len must be 0");
     }
     let anchored = sf.flags == 1;
@@ -773,7 +787,7 @@ fn read_segment<'p>(p: &'p [u8], base: u64, h: &FileHeader, next_frame: u32, kee
     let length_ok = match mode {
         CodingMode::Dense => p.len() == fixed_part + rows * (4 * f + w * (m - f)),
         CodingMode::Sparse => p.len() >= fixed_part + rows * mask_len,
-        CodingMode::Predictive => p.len() >= predictive_payload_len(m, f, rows, anchored, 0),
+        CodingMode::Predictive | CodingMode::PredictivePrefix => p.len() >= predictive_payload_len(m, f, rows, anchored, 0),
     };
     if !length_ok {
         return err(ErrorCode::BadLength, base, "SEGM payload length does not match its fields");
@@ -843,7 +857,8 @@ fn read_segment<'p>(p: &'p [u8], base: u64, h: &FileHeader, next_frame: u32, kee
             }
             SegmentBody::Sparse { masks, floats, indices }
         }
-        CodingMode::Predictive => {
+        CodingMode::Predictive | CodingMode::PredictivePrefix => {
+            let coder = if mode == CodingMode::Predictive { ResidualCoder::Rans } else { ResidualCoder::Prefix };
             let mut columns = Vec::with_capacity(m - f);
             for j in 0..m - f {
                 let b = &p[o + 3 * j..o + 3 * j + 3];
@@ -859,7 +874,11 @@ fn read_segment<'p>(p: &'p [u8], base: u64, h: &FileHeader, next_frame: u32, kee
             let floats = finite_run(p, o, rows * f, base, "float column")?;
             o += 4 * rows * f;
             let rest = p.len() - o;
-            let stream_ok = if has_stream(&columns) { rest >= STREAM_HEAD && (rest - STREAM_HEAD) % 2 == 0 } else { rest == 0 };
+            let stream_ok = match (has_stream(&columns), coder) {
+                (false, _) => rest == 0,
+                (true, ResidualCoder::Rans) => rest >= STREAM_HEAD && (rest - STREAM_HEAD) % 2 == 0,
+                (true, ResidualCoder::Prefix) => rest >= 1,
+            };
             if !stream_ok {
                 return err(ErrorCode::BadLength, base, "predictive stream length does not match its columns");
             }
@@ -874,22 +893,30 @@ fn read_segment<'p>(p: &'p [u8], base: u64, h: &FileHeader, next_frame: u32, kee
                         return err(ErrorCode::LimitExceeded, base, format!("the model's residuals would take {need} bytes, over max_alloc_bytes"));
                     }
                     *budget -= need;
-                    crate::model_rans::decode_residuals(&columns, rows, &p[o..], stream_at, &mut residuals)?;
+                    match coder {
+                        ResidualCoder::Rans => crate::model_rans::decode_residuals(&columns, rows, &p[o..], stream_at, &mut residuals)?,
+                        ResidualCoder::Prefix => crate::model_prefix::decode_residuals(&columns, rows, &p[o..], stream_at, &mut residuals)?,
+                    }
                 }
                 None => {
-                    let mut row = vec![0; columns.len()];
-                    check_stream(&columns, rows, &p[o..], stream_at, &mut [], &mut row)?;
+                    match coder {
+                        ResidualCoder::Rans => {
+                            let mut row = vec![0; columns.len()];
+                            check_stream(&columns, rows, &p[o..], stream_at, &mut [], &mut row)?;
+                        }
+                        ResidualCoder::Prefix => crate::model_prefix::check_stream(&columns, rows, &p[o..], stream_at)?,
+                    }
                     let seg = Segment {
                         first_frame: sf.first_frame,
                         rows: sf.row_count,
                         anchor,
                         table,
-                        body: SegmentBody::Predictive { columns, floats, residuals },
+                        body: SegmentBody::Predictive { columns, floats, residuals, coder },
                     };
                     return Ok((seg, Some((&p[o..], stream_at))));
                 }
             }
-            SegmentBody::Predictive { columns, floats, residuals }
+            SegmentBody::Predictive { columns, floats, residuals, coder }
         }
     };
     Ok((Segment { first_frame: sf.first_frame, rows: sf.row_count, anchor, table, body }, None))
@@ -904,6 +931,12 @@ fn apply_segment(h: &FileHeader, seg: &Segment, stream: Option<(&[u8], u64)>, po
         emit(p)
     });
     last_finite
+}
+
+/// A checked stream decoded again row by row (the model's bounded-memory path).
+enum StreamRows<'a> {
+    Rans(RowDecoder<'a>),
+    Prefix(crate::model_prefix::RowReader<'a>),
 }
 
 /// Run the decoding process of spec 7.1 over one segment, calling `emit` per frame.
@@ -945,18 +978,29 @@ fn for_each_row(h: &FileHeader, seg: &Segment, stream: Option<(&[u8], u64)>, pos
                 emit(pose);
             }
         }
-        SegmentBody::Predictive { columns, floats, residuals } => {
+        SegmentBody::Predictive { columns, floats, residuals, coder } => {
             let steps: Vec<f32> = columns.iter().map(|c| step_of_code(c.step_code)).collect();
             let mut prev: Vec<f32> = cols[f..].iter().map(|&c| pose[c as usize]).collect();
             let c = columns.len();
-            let mut rows = stream.map(|(s, at)| (RowDecoder::new(columns, s, at).expect("a checked stream"), vec![0i32; c]));
+            let mut rows = stream.map(|(s, at)| {
+                let reader = match coder {
+                    ResidualCoder::Rans => StreamRows::Rans(RowDecoder::new(columns, s, at).expect("a checked stream")),
+                    ResidualCoder::Prefix => StreamRows::Prefix(crate::model_prefix::RowReader::new(columns, s, seg.rows as usize)),
+                };
+                (reader, vec![0i32; c])
+            });
             for r in 0..seg.rows as usize {
                 for j in 0..f {
                     pose[cols[j] as usize] += floats[r * f + j];
                 }
                 let q = match &mut rows {
                     Some((dec, row)) => {
-                        let _ = dec.next_row(row);
+                        match dec {
+                            StreamRows::Rans(dec) => {
+                                let _ = dec.next_row(row);
+                            }
+                            StreamRows::Prefix(dec) => dec.next_row(row),
+                        }
                         &row[..]
                     }
                     None => &residuals[r * c..(r + 1) * c],

@@ -45,6 +45,28 @@ pub const COLUMN_PARAMS: usize = 3;
 /// Decay rates `256·θ` of the model family (spec 5.3.3).
 pub const DECAY: [u64; 15] = [16, 40, 64, 88, 112, 136, 160, 184, 204, 220, 232, 241, 247, 252, 255];
 
+/// How a predictive segment's residuals are entropy-coded, which is what tells mode 2
+/// from mode 3: everything else of the two modes is the same (spec 5.4).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub enum ResidualCoder {
+    /// Mode 2: interleaved rANS (spec 5.3.5).
+    #[default]
+    Rans,
+    /// Mode 3: static prefix codes with runs of zeros, column by column (spec 5.4.4).
+    Prefix,
+}
+
+impl ResidualCoder {
+    /// The segment `mode` of a predictive segment coded this way.
+    pub fn mode(self) -> crate::format::CodingMode {
+        match self {
+            ResidualCoder::Rans => crate::format::CodingMode::Predictive,
+            ResidualCoder::Prefix => crate::format::CodingMode::PredictivePrefix,
+        }
+    }
+}
+
 /// How a column predicts its next value from its last two (spec 5.3.2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
@@ -256,7 +278,7 @@ const fn build_search_start() -> [[u8; START_BUCKETS]; MODEL_COUNT - 1] {
 }
 
 /// The residual of each direct symbol `0..=30` (spec 5.3.4): 0, -1, 1, -2, 2, ...
-const DIRECT_RESIDUAL: [i32; 31] = {
+pub(crate) const DIRECT_RESIDUAL: [i32; 31] = {
     let mut t = [0i32; 31];
     let mut s: usize = 1;
     while s < 31 {
@@ -435,7 +457,7 @@ pub fn has_stream(columns: &[ColumnCoding]) -> bool {
 /// Where a [`RowDecoder`] stands between two rows: its four states and the words it
 /// has read. Saved after some row, it lets a second pass resume decoding there
 /// ([`RowDecoder::resume`]) without decoding the rows before it again.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RowPosition {
     /// The four rANS states.
     pub states: [u32; STATES],
@@ -690,11 +712,11 @@ pub enum Unencodable {
     },
 }
 
-/// Encode residuals (`rows x columns.len()`, row by row) into a stream that
-/// [`decode_residuals`] reads back exactly. Empty when no column has a model.
-pub fn encode_residuals(columns: &[ColumnCoding], rows: usize, residuals: &[i32]) -> Result<Vec<u8>, Unencodable> {
+/// Whether every model is defined and every residual codable: `|q|` within
+/// [`MAX_ABS_RESIDUAL`] and 0 in every model-0 column (both stream writers, modes 2
+/// and 3, code the same residuals).
+pub(crate) fn check_encodable(columns: &[ColumnCoding], residuals: &[i32]) -> Result<(), Unencodable> {
     let c = columns.len();
-    assert_eq!(residuals.len(), rows * c, "encode_residuals: residual count");
     for (j, col) in columns.iter().enumerate() {
         if col.model as usize >= MODEL_COUNT {
             return Err(Unencodable::BadModel { column: j });
@@ -709,6 +731,15 @@ pub fn encode_residuals(columns: &[ColumnCoding], rows: usize, residuals: &[i32]
             return Err(Unencodable::NonzeroInZeroModel { row, column });
         }
     }
+    Ok(())
+}
+
+/// Encode residuals (`rows x columns.len()`, row by row) into a stream that
+/// [`decode_residuals`] reads back exactly. Empty when no column has a model.
+pub fn encode_residuals(columns: &[ColumnCoding], rows: usize, residuals: &[i32]) -> Result<Vec<u8>, Unencodable> {
+    let c = columns.len();
+    assert_eq!(residuals.len(), rows * c, "encode_residuals: residual count");
+    check_encodable(columns, residuals)?;
     if !has_stream(columns) {
         return Ok(Vec::new());
     }

@@ -19,8 +19,11 @@ use crate::prelude::*;
 
 use crate::decoder::{list_chunks, ChunkInfo};
 use crate::error::SibError;
-use crate::format::{dense_payload_len, sparse_payload_len, FileHeader, MAX_INDEX_BITS, VERSION_MINOR_MASKED_POSE, VERSION_MINOR_SORTED_COLUMNS};
+use crate::format::{
+    dense_payload_len, sparse_payload_len, FileHeader, MAX_INDEX_BITS, VERSION_MINOR_MASKED_POSE, VERSION_MINOR_PREFIX, VERSION_MINOR_SORTED_COLUMNS,
+};
 use crate::model::{read_each, ModelVisit};
+use crate::predictive::ResidualCoder;
 use crate::{read_header, DecoderOptions, Event, Limits, Segment, SegmentBody, SibFile, StreamDecoder};
 
 /// How serious an issue is.
@@ -135,7 +138,7 @@ pub const ISSUE_CODES: &[(&str, Severity, &str)] = &[
     ("I_DUPLICATE_TABLE_ENTRIES", Severity::Info, "a segment table holds the same value (bit pattern) more than once"),
     ("I_NO_SKELETON", Severity::Info, "no skel chunk: players and tools cannot pose the skeleton (spec 12: SHOULD write skel when known)"),
     ("I_UNKNOWN_ANCILLARY_CHUNK", Severity::Info, "an ancillary chunk this validator does not know was skipped"),
-    ("I_MINOR_VERSION", Severity::Info, "version_minor is newer than 1.2; the file is read as 1.2"),
+    ("I_MINOR_VERSION", Severity::Info, "version_minor is newer than 1.4; the file is read as 1.4"),
     (
         "W_PREDICTIVE_IN_1_0",
         Severity::Warning,
@@ -150,6 +153,11 @@ pub const ISSUE_CODES: &[(&str, Severity, &str)] = &[
         "W_SORTED_COLUMNS_BEFORE_1_3",
         Severity::Warning,
         "sorted columns (COLUMNS_SORTED, SIB 1.3) in a file that says version 1.0, 1.1 or 1.2: a 1.2 decoder rejects it (spec 11: SHOULD set version_minor to 3)",
+    ),
+    (
+        "W_PREFIX_MODE_BEFORE_1_4",
+        Severity::Warning,
+        "prefix-coded predictive (mode 3, SIB 1.4) segments in a file that says version 1.0-1.3: a 1.3 decoder rejects them (spec 11: SHOULD set version_minor to 4)",
     ),
     ("I_SUBNORMAL_VALUES", Severity::Info, "the file stores subnormal values: a decoder that flushes subnormals to zero is not bit-exact"),
     ("I_DOFS_WITHOUT_CHANNEL", Severity::Info, "the skeleton names no channel for some source DOFs"),
@@ -208,6 +216,8 @@ struct ModelPass {
     anchored: usize,
     /// Index of the first predictive segment.
     first_predictive: Option<usize>,
+    /// Index of the first mode-3 (prefix-coded) segment.
+    first_prefix: Option<usize>,
     /// Subnormal values stored in segments: (offset of the first segment holding one, count).
     subnormal: Option<(u64, usize)>,
     widest_table: usize,
@@ -349,6 +359,7 @@ fn model_pass(bytes: &[u8], limits: &Limits, chunks: &[ChunkInfo]) -> Result<Mod
         predictive: 0,
         anchored: 0,
         first_predictive: None,
+        first_prefix: None,
         subnormal: None,
         widest_table: 0,
         index_cells: 0,
@@ -417,9 +428,12 @@ fn segment_advice(h: &FileHeader, seg: &Segment, s: usize, at: u64, mut pose: Ve
     pass.segments += 1;
     match seg.body {
         SegmentBody::Sparse { .. } => pass.sparse += 1,
-        SegmentBody::Predictive { .. } => {
+        SegmentBody::Predictive { coder, .. } => {
             pass.predictive += 1;
             pass.first_predictive.get_or_insert(s);
+            if coder == ResidualCoder::Prefix {
+                pass.first_prefix.get_or_insert(s);
+            }
         }
         SegmentBody::Dense { .. } => {}
     }
@@ -502,8 +516,19 @@ fn advise(bytes: &[u8], pass: &ModelPass, chunks: &[ChunkInfo], issues: &mut Vec
     let src = h.source_dofs as usize;
     let mask_len = src.div_ceil(8);
 
-    if h.version_minor > VERSION_MINOR_SORTED_COLUMNS {
-        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.3; it is read as 1.3", h.version_minor)));
+    if h.version_minor > VERSION_MINOR_PREFIX {
+        issues.push(issue("I_MINOR_VERSION", Severity::Info, head_at + 1, format!("version 1.{} is newer than 1.4; it is read as 1.4", h.version_minor)));
+    }
+    if let (Some(s), true) = (pass.first_prefix, h.version_minor < VERSION_MINOR_PREFIX) {
+        issues.push(issue(
+            "W_PREFIX_MODE_BEFORE_1_4",
+            Severity::Warning,
+            head_at + 1,
+            format!(
+                "segment {s} is prefix-coded (mode 3, SIB 1.4) but the file says version 1.{}; a 1.0-1.3 decoder rejects it (set version_minor to 4)",
+                h.version_minor
+            ),
+        ));
     }
     if h.columns_sorted && h.version_minor < VERSION_MINOR_SORTED_COLUMNS {
         issues.push(issue(

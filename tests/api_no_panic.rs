@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use sibap::conformance;
 use sibap::decoder::list_chunks;
 use sibap::format::{self, FileHeader, Profile};
-use sibap::predictive::{ColumnCoding, Predictor};
+use sibap::predictive::{ColumnCoding, Predictor, ResidualCoder};
 use sibap::skel::{dof_names_from_skeleton, parse_skel, write_skel, Convention, Skeleton};
 use sibap::{decode, decode_into, read_header, DecoderOptions, ErrorCode, FrameRate, Limits, Progress, Recovery, Segment, SegmentBody, SibFile, StreamDecoder};
 
@@ -30,7 +30,7 @@ fn header(source_dofs: u16, column_order: Vec<u16>, fdf: u16) -> FileHeader {
 
 fn predictive_file(residuals: Vec<i32>) -> SibFile {
     let columns = vec![ColumnCoding { step_code: 0, predictor: Predictor::Previous, model: 1 }; 2];
-    let body = SegmentBody::Predictive { columns, floats: vec![], residuals };
+    let body = SegmentBody::Predictive { columns, floats: vec![], residuals, coder: ResidualCoder::Rans };
     let segment = Segment { first_frame: 1, rows: 2, anchor: None, table: vec![], body };
     SibFile { header: header(2, vec![0, 1], 0), skeleton: None, segments: vec![segment], ancillary: vec![] }
 }
@@ -182,8 +182,14 @@ fn body() -> impl Strategy<Value = SegmentBody> {
     prop_oneof![
         (floats(), indices()).prop_map(|(floats, indices)| SegmentBody::Dense { floats, indices }),
         (prop::collection::vec(any::<u8>(), 0..6), floats(), indices()).prop_map(|(masks, floats, indices)| SegmentBody::Sparse { masks, floats, indices }),
-        (prop::collection::vec(column, 0..5), floats(), prop::collection::vec(prop_oneof![-3i32..3, any::<i32>()], 0..12))
-            .prop_map(|(columns, floats, residuals)| SegmentBody::Predictive { columns, floats, residuals }),
+        (prop::collection::vec(column, 0..5), floats(), prop::collection::vec(prop_oneof![-3i32..3, any::<i32>()], 0..12), any::<bool>()).prop_map(
+            |(columns, floats, residuals, prefix)| SegmentBody::Predictive {
+                columns,
+                floats,
+                residuals,
+                coder: if prefix { ResidualCoder::Prefix } else { ResidualCoder::Rans }
+            }
+        ),
     ]
 }
 

@@ -387,7 +387,12 @@ fn every_error_code_is_produced() {
     let columns = vec![sibap::predictive::ColumnCoding { step_code: 128, predictor: sibap::predictive::Predictor::Slope, model: 7 }; 3];
     for seg in &mut pred.segments {
         seg.table.clear();
-        seg.body = SegmentBody::Predictive { columns: columns.clone(), floats: vec![0.5; 4], residuals: (0..12).map(|i| i % 5 - 2).collect() };
+        seg.body = SegmentBody::Predictive {
+            columns: columns.clone(),
+            floats: vec![0.5; 4],
+            residuals: (0..12).map(|i| i % 5 - 2).collect(),
+            coder: Default::default(),
+        };
     }
     let pred_bytes = pred.write().unwrap();
     let ps = first_segm(&pred_bytes);
@@ -512,7 +517,15 @@ fn mode_names_are_stable() {
     assert_eq!(CodingMode::from_code(0), Some(CodingMode::Dense));
     assert_eq!(CodingMode::from_code(1), Some(CodingMode::Sparse));
     assert_eq!(CodingMode::from_code(2), Some(CodingMode::Predictive));
-    assert_eq!(CodingMode::from_code(3), None);
+    assert_eq!(CodingMode::from_code(3), Some(CodingMode::PredictivePrefix));
+    assert_eq!(CodingMode::from_code(4), None);
+    for code in 0..=3 {
+        let mode = CodingMode::from_code(code).unwrap();
+        assert_eq!(mode as u8, code);
+        assert_eq!(mode.is_predictive(), code >= 2);
+    }
+    let names: Vec<&str> = (0..=3).map(|c| CodingMode::from_code(c).unwrap().name()).collect();
+    assert_eq!(names, ["dense", "sparse", "predictive", "prefix"]);
     assert_eq!(ErrorCode::from_name("BAD_CRC"), Some(ErrorCode::BadCrc));
     for c in ErrorCode::ALL {
         assert_eq!(ErrorCode::from_name(c.name()), Some(c));

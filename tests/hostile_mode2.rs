@@ -17,59 +17,13 @@
 //! the growth it asks for: the allocator may move the block, but only the larger of
 //! the two sizes is live once it returns).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
-
 use sibap::predictive::{encode_residuals, ColumnCoding, Predictor};
 use sibap::{decode, inspect::inspect, validator::validate, DecoderOptions, Event, StreamDecoder};
 
-struct Counting;
-
-static CURRENT: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-fn grow(by: usize) {
-    let now = CURRENT.fetch_add(by, Ordering::Relaxed) + by;
-    PEAK.fetch_max(now, Ordering::Relaxed);
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        grow(l.size());
-        System.alloc(l)
-    }
-    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        grow(l.size());
-        System.alloc_zeroed(l)
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        CURRENT.fetch_sub(l.size(), Ordering::Relaxed);
-        System.dealloc(p, l)
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
-        if new > l.size() {
-            grow(new - l.size());
-        } else {
-            CURRENT.fetch_sub(l.size() - new, Ordering::Relaxed);
-        }
-        System.realloc(p, l, new)
-    }
-}
-
 #[global_allocator]
-static ALLOC: Counting = Counting;
+static ALLOC: sibap_testkit::heap::Counting = sibap_testkit::heap::Counting;
 
-/// Tests measure one at a time (the counters are global).
-static SERIAL: Mutex<()> = Mutex::new(());
-
-/// Peak heap `f` adds above what was live when it started (its result included).
-fn peak_of<T>(f: impl FnOnce() -> T) -> (usize, T) {
-    let base = CURRENT.load(Ordering::Relaxed);
-    PEAK.store(base, Ordering::Relaxed);
-    let out = f();
-    (PEAK.load(Ordering::Relaxed) - base, out)
-}
+use sibap_testkit::heap::{peak_of, SERIAL};
 
 fn chunk(out: &mut Vec<u8>, ty: &[u8; 4], payload: &[u8]) {
     out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
@@ -315,7 +269,7 @@ fn segments_past_the_residual_cache_decode_exactly() {
         rows: rows as u16,
         anchor,
         table: vec![],
-        body: SegmentBody::Predictive { columns: columns.clone(), floats: floats.clone(), residuals: residuals.clone() },
+        body: SegmentBody::Predictive { columns: columns.clone(), floats: floats.clone(), residuals: residuals.clone(), coder: Default::default() },
     };
     let file = SibFile { header, skeleton: None, segments: vec![seg(1, None), seg(1 + rows as u32, Some(vec![0.5; m]))], ancillary: vec![] };
     let bytes = file.write().expect("valid");

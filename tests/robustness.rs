@@ -747,3 +747,27 @@ fn motion_reading_work_is_linear_in_the_input() {
         assert!(last.1.peak <= bound(last.0), "{name}: peak {}", last.1.peak);
     }
 }
+
+/// Every reader agrees on a file that is only part of the signature: `TRUNCATED` at
+/// the file length for a proper prefix, `BAD_SIGNATURE` at 0 for a wrong byte (spec
+/// 3.1). `inspect` once put its framing pass's `BAD_SIGNATURE` first.
+#[test]
+fn a_partial_signature_is_truncated_for_every_reader() {
+    let sig = [0x8Au8, b'S', b'I', b'B', 0x0D, 0x0A, 0x1A, 0x0A];
+    for len in 0..8 {
+        let want = (sibap::ErrorCode::Truncated, len as u64);
+        let d = sibap::decode(&sig[..len], sibap::DecoderOptions::default()).unwrap_err();
+        assert_eq!((d.code, d.offset), want, "decode, {len} bytes");
+        let i = sibap::inspect::inspect(&sig[..len]).error.expect("an error");
+        assert_eq!((i.code, i.offset), want, "inspect, {len} bytes");
+        let (_, l) = sibap::decoder::list_chunks(&sig[..len], &sibap::Limits::default());
+        let l = l.expect("an error");
+        assert_eq!((l.code, l.offset), want, "list_chunks, {len} bytes");
+        if len > 0 {
+            let mut bad = sig[..len].to_vec();
+            bad[len - 1] ^= 0x20;
+            let i = sibap::inspect::inspect(&bad).error.expect("an error");
+            assert_eq!((i.code, i.offset), (sibap::ErrorCode::BadSignature, 0), "a wrong byte {len}");
+        }
+    }
+}

@@ -35,6 +35,8 @@
 
 use std::path::PathBuf;
 
+pub mod heap;
+
 mod cfg {
     include!("corpus_cfg.rs");
 }

@@ -1,0 +1,680 @@
+//! Coding mode 3, *predictive with prefix codes* (SIB 1.4, spec section 5.4): mode 2's
+//! columns, steps, predictors and residuals, with the residuals coded column by
+//! column by static canonical prefix codes instead of interleaved rANS.
+//!
+//! Why this mode exists: one rANS step yields one residual and costs about 20
+//! instructions before the value is predicted, so mode 2 cannot decode at the cost of
+//! SIB 1.0's table look-ups. A prefix code read through a window of the next bits can
+//! yield several residuals per look-up (docs/proposals/prefix-mode.md measured 19
+//! instructions per value against mode 2's 66). Each of mode 2's 240 models
+//! ([`MODELS`], spec 5.3.3) defines a code over its 71 symbols and four symbols for
+//! runs of 2, 4, 8 and 16 zeros; the codes' lengths are computed here at compile time
+//! ([`CODE_LENGTHS`]), so no file carries a code and no decoder builds one from data.
+//!
+//! Everything here is shared by the reference decoder (`decoder.rs`), the validator
+//! and the encoder. The owned model (`model.rs`) has its own reader of these streams,
+//! written from the spec, so that the two readers check each other.
+
+#[allow(unused_imports)]
+use crate::prelude::*;
+
+use crate::error::{err, ErrorCode, SibError};
+use crate::predictive::{
+    check_encodable, residual_of, symbol_of, ColumnCoding, Unencodable, DIRECT_RESIDUAL, MODELS, MODEL_COUNT, SYMBOLS as RESIDUAL_SYMBOLS,
+};
+
+/// Symbols of a mode-3 code: the 71 residual symbols of spec 5.3.4, then
+/// [`RUN_SYMBOLS`] run symbols.
+pub const SYMBOLS: usize = RESIDUAL_SYMBOLS + RUN_SYMBOLS;
+/// Run symbols `71..=74` stand for `2^(s - 70)` (2, 4, 8, 16) residuals 0 of a column.
+pub const RUN_SYMBOLS: usize = 4;
+/// The longest code of any model (spec 5.4.3 step 2).
+pub const MAX_CODE_BITS: u32 = 15;
+/// CRC-32 of [`CODE_LENGTHS`] (75 bytes per model, model 1 first), the check value
+/// spec 5.4.3 publishes.
+pub const CODE_LENGTHS_CRC: u32 = 0x18D4_58FA;
+
+/// Code lengths of models `1..=240` (`CODE_LENGTHS[id - 1][s]`), computed by the
+/// algorithm of spec 5.4.2-5.4.3 at compile time.
+pub static CODE_LENGTHS: [[u8; SYMBOLS]; MODEL_COUNT - 1] = build_code_lengths();
+
+/// Residuals 0 a symbol stands for, for a run symbol (`s >= 71`); 0 otherwise.
+#[inline]
+pub fn run_length(s: usize) -> usize {
+    if s > RESIDUAL_SYMBOLS - 1 {
+        1 << (s - (RESIDUAL_SYMBOLS - 1))
+    } else {
+        0
+    }
+}
+
+/// The weights of spec 5.4.2 (integer arithmetic, `ONE = 2^40`).
+const fn weights(cum: &[u16; RESIDUAL_SYMBOLS + 1]) -> [u64; SYMBOLS] {
+    let one: u128 = 1 << 40;
+    let f0 = (cum[1] - cum[0]) as u128;
+    let d = (1u128 << 15) - f0;
+    let mut w = [0u128; SYMBOLS];
+    let mut s = 1;
+    while s < RESIDUAL_SYMBOLS {
+        w[s] = (cum[s + 1] - cum[s]) as u128 * one / d;
+        s += 1;
+    }
+    let mut p = [0u128; 17];
+    p[0] = one;
+    let mut k = 0;
+    while k < 16 {
+        p[k + 1] = (p[k] * f0) >> 15;
+        k += 1;
+    }
+    let q = p[16];
+    w[74] = q * one / (one - q);
+    // What is left of a run after its runs of 16, coded by its binary digits.
+    let mut r = 0;
+    while r < 16 {
+        let v = d * p[r] * (1 << 25) / (one - q);
+        if r & 8 != 0 {
+            w[73] += v;
+        }
+        if r & 4 != 0 {
+            w[72] += v;
+        }
+        if r & 2 != 0 {
+            w[71] += v;
+        }
+        if r & 1 != 0 {
+            w[0] += v;
+        }
+        r += 1;
+    }
+    let mut out = [0u64; SYMBOLS];
+    s = 0;
+    while s < SYMBOLS {
+        let x = w[s] as u64;
+        out[s] = if x == 0 { 1 } else { x };
+        s += 1;
+    }
+    out
+}
+
+/// Nodes of the Huffman tree of [`SYMBOLS`] leaves.
+const NODES: usize = 2 * SYMBOLS - 1;
+
+/// Huffman depths, length limiting and the assignment of lengths to symbols (spec
+/// 5.4.3 steps 1-3).
+const fn lengths_of(w: &[u64; SYMBOLS]) -> [u8; SYMBOLS] {
+    // The leaves by increasing (weight, symbol): insertion sort (const fn).
+    let mut leaves = [0usize; SYMBOLS];
+    let mut i = 0;
+    while i < SYMBOLS {
+        let mut k = i;
+        while k > 0 && (w[leaves[k - 1]] > w[i] || (w[leaves[k - 1]] == w[i] && leaves[k - 1] > i)) {
+            leaves[k] = leaves[k - 1];
+            k -= 1;
+        }
+        leaves[k] = i;
+        i += 1;
+    }
+    // Two queues: the sorted leaves, and the new nodes in the order they are made
+    // (which is also by weight). A leaf goes first unless a new node is lighter.
+    let mut nw = [0u64; NODES];
+    i = 0;
+    while i < SYMBOLS {
+        nw[i] = w[i];
+        i += 1;
+    }
+    let mut parent = [0usize; NODES];
+    let (mut next_leaf, mut next_new, mut made) = (0, SYMBOLS, SYMBOLS);
+    while made < NODES {
+        let mut two = [0usize; 2];
+        let mut t = 0;
+        while t < 2 {
+            let take_leaf = next_leaf < SYMBOLS && (next_new >= made || nw[next_new] >= nw[leaves[next_leaf]]);
+            if take_leaf {
+                two[t] = leaves[next_leaf];
+                next_leaf += 1;
+            } else {
+                two[t] = next_new;
+                next_new += 1;
+            }
+            t += 1;
+        }
+        nw[made] = nw[two[0]] + nw[two[1]];
+        parent[two[0]] = made;
+        parent[two[1]] = made;
+        made += 1;
+    }
+    // A parent is made after its children: depths from the root down.
+    let mut depth = [0usize; NODES];
+    let mut n = NODES - 1;
+    while n > 0 {
+        n -= 1;
+        depth[n] = depth[parent[n]] + 1;
+    }
+    let mut bits = [0u32; NODES];
+    i = 0;
+    while i < SYMBOLS {
+        bits[depth[i]] += 1;
+        i += 1;
+    }
+    // ITU-T T.81 Annex K.3: move pairs of the deepest leaves up until none is deeper
+    // than 15.
+    let mut d = NODES - 1;
+    while d > MAX_CODE_BITS as usize {
+        while bits[d] > 0 {
+            let mut j = d - 2;
+            while bits[j] == 0 {
+                j -= 1;
+            }
+            bits[d] -= 2;
+            bits[d - 1] += 1;
+            bits[j + 1] += 2;
+            bits[j] -= 1;
+        }
+        d -= 1;
+    }
+    // The symbols by decreasing weight (ties: increasing symbol) take the lengths.
+    let mut order = [0usize; SYMBOLS];
+    i = 0;
+    while i < SYMBOLS {
+        let mut k = i;
+        while k > 0 && (w[order[k - 1]] < w[i] || (w[order[k - 1]] == w[i] && order[k - 1] > i)) {
+            order[k] = order[k - 1];
+            k -= 1;
+        }
+        order[k] = i;
+        i += 1;
+    }
+    let mut lengths = [0u8; SYMBOLS];
+    let (mut len, mut next) = (1, 0);
+    while len <= MAX_CODE_BITS as usize {
+        let mut c = 0;
+        while c < bits[len] {
+            lengths[order[next]] = len as u8;
+            next += 1;
+            c += 1;
+        }
+        len += 1;
+    }
+    lengths
+}
+
+const fn build_code_lengths() -> [[u8; SYMBOLS]; MODEL_COUNT - 1] {
+    let mut out = [[0u8; SYMBOLS]; MODEL_COUNT - 1];
+    let mut id = 0;
+    while id < MODEL_COUNT - 1 {
+        out[id] = lengths_of(&weights(&MODELS[id]));
+        id += 1;
+    }
+    out
+}
+
+/// CRC-32 of [`CODE_LENGTHS`]: spec 5.4.3's check value.
+pub fn code_lengths_crc() -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    for lengths in CODE_LENGTHS.iter() {
+        h.update(lengths);
+    }
+    h.finalize()
+}
+
+/// Bits of the first-level look-up of [`PrefixCode`]: codes up to this long (every
+/// frequent symbol) decode with one look-up, longer ones by the canonical search.
+const LOOKUP_BITS: u32 = 8;
+
+/// One model's canonical code (spec 5.4.3 step 4) with its decoding tables, built
+/// from [`CODE_LENGTHS`] in about a thousand instructions (a decoder keeps one per
+/// model in use; a short clip pays little for them).
+#[derive(Clone, Debug)]
+pub struct PrefixCode {
+    lengths: [u8; SYMBOLS],
+    codes: [u16; SYMBOLS],
+    /// Per length `1..=15`: the first code, how many codes, where their symbols start
+    /// in `sorted`.
+    first_code: [u16; MAX_CODE_BITS as usize + 1],
+    count: [u16; MAX_CODE_BITS as usize + 1],
+    offset: [u8; MAX_CODE_BITS as usize + 1],
+    sorted: [u8; SYMBOLS],
+    /// `(length << 8) | symbol` for each `LOOKUP_BITS`-bit prefix that holds a whole
+    /// code, 0 where the code is longer.
+    lookup: [u16; 1 << LOOKUP_BITS],
+}
+
+impl PrefixCode {
+    /// The code of model `id` (`1..=240`).
+    pub fn new(id: u8) -> PrefixCode {
+        assert!((1..MODEL_COUNT).contains(&(id as usize)), "mode-3 codes exist for models 1..=240");
+        let lengths = CODE_LENGTHS[id as usize - 1];
+        const LENS: usize = MAX_CODE_BITS as usize + 1;
+        let mut count = [0u16; LENS];
+        for &l in &lengths {
+            count[l as usize] += 1;
+        }
+        let (mut first_code, mut offset) = ([0u16; LENS], [0u8; LENS]);
+        let (mut code, mut at) = (0u32, 0u32);
+        for len in 1..LENS {
+            code = (code + count[len - 1] as u32) << 1;
+            first_code[len] = code as u16;
+            offset[len] = at as u8;
+            at += count[len] as u32;
+        }
+        // Symbols in increasing order take the next code of their length.
+        let (mut sorted, mut codes, mut lookup) = ([0u8; SYMBOLS], [0u16; SYMBOLS], [0u16; 1 << LOOKUP_BITS]);
+        let mut next = offset;
+        for (s, &len) in lengths.iter().enumerate() {
+            let len = len as usize;
+            let k = next[len];
+            next[len] += 1;
+            sorted[k as usize] = s as u8;
+            let c = first_code[len] + (k - offset[len]) as u16;
+            codes[s] = c;
+            if len as u32 <= LOOKUP_BITS {
+                let spread = LOOKUP_BITS - len as u32;
+                let base = (c as usize) << spread;
+                lookup[base..base + (1 << spread)].fill(((len as u16) << 8) | s as u16);
+            }
+        }
+        PrefixCode { lengths, codes, first_code, count, offset, sorted, lookup }
+    }
+
+    /// The code length of symbol `s`.
+    pub fn length(&self, s: usize) -> u32 {
+        self.lengths[s] as u32
+    }
+
+    /// The code of symbol `s`: its [`length`](Self::length) low bits.
+    pub fn code(&self, s: usize) -> u32 {
+        self.codes[s] as u32
+    }
+
+    /// The symbol whose code begins `window` (the next 15 bits, first bit highest)
+    /// and its length. Every window begins with exactly one code (the code is
+    /// complete, spec 5.4.3).
+    #[inline(always)]
+    pub fn decode(&self, window: u32) -> (usize, u32) {
+        let e = self.lookup[(window >> (MAX_CODE_BITS - LOOKUP_BITS)) as usize & ((1 << LOOKUP_BITS) - 1)];
+        if e != 0 {
+            return ((e & 0xFF) as usize, (e >> 8) as u32);
+        }
+        self.decode_long(window)
+    }
+
+    /// The canonical search for a code longer than the look-up.
+    #[cold]
+    fn decode_long(&self, window: u32) -> (usize, u32) {
+        for len in LOOKUP_BITS as usize + 1..=MAX_CODE_BITS as usize {
+            let code = (window & 0x7FFF) >> (MAX_CODE_BITS as usize - len);
+            let i = code.wrapping_sub(self.first_code[len] as u32);
+            if i < self.count[len] as u32 {
+                return (self.sorted[self.offset[len] as usize + i as usize] as usize, len as u32);
+            }
+        }
+        unreachable!("a complete prefix code decodes every 15-bit window")
+    }
+}
+
+/// The codes a reader has built, one per model in use (a decoder builds each at most
+/// once; model 0 has none).
+#[derive(Default)]
+pub struct CodeSet {
+    codes: Vec<Option<Box<PrefixCode>>>,
+}
+
+/// Bytes a [`CodeSet`] may take with every model built: what a decoder charges to its
+/// allocation limit before it reads a mode-3 segment.
+pub const CODE_SET_BYTES: u64 = (MODEL_COUNT as u64 - 1) * (core::mem::size_of::<PrefixCode>() as u64 + 16) + 16 * MODEL_COUNT as u64;
+
+impl CodeSet {
+    /// Build the codes of every model `columns` use (once each).
+    pub fn prepare(&mut self, columns: &[ColumnCoding]) {
+        if self.codes.is_empty() {
+            self.codes.resize_with(MODEL_COUNT, || None);
+        }
+        for col in columns.iter().filter(|c| c.model != 0) {
+            let slot = &mut self.codes[col.model as usize];
+            if slot.is_none() {
+                *slot = Some(Box::new(PrefixCode::new(col.model)));
+            }
+        }
+    }
+
+    /// The code of `model`, built by [`prepare`](Self::prepare).
+    #[inline]
+    pub fn get(&self, model: u8) -> &PrefixCode {
+        self.codes[model as usize].as_deref().expect("CodeSet::prepare built every model in use")
+    }
+}
+
+/// A position in a mode-3 stream: the bit where a column's next item starts, and how
+/// many residuals 0 of a run read before it are still to come.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Cursor {
+    bit: usize,
+    pending_zeros: u32,
+}
+
+/// One decoded item: a residual (`zeros == 0`) or a run of `zeros` residuals 0.
+#[derive(Clone, Copy)]
+struct Item {
+    q: i32,
+    zeros: u32,
+}
+
+/// The most bits one item takes: a 15-bit code and 23 raw bits.
+const MAX_ITEM_BITS: u32 = MAX_CODE_BITS + 23;
+
+/// A reader of the stream's bits in order, most significant first, holding up to 64
+/// of them: the checking pass reads the columns one after the other, so one reader
+/// walks the whole stream. Past the end it reads zeros; [`pos`](Self::pos) tells how
+/// far it went.
+struct BitBuffer<'a> {
+    bytes: &'a [u8],
+    /// The next byte not yet in `acc`.
+    next: usize,
+    /// The next bits, first bit highest; `have` of them are valid.
+    acc: u64,
+    have: u32,
+}
+
+impl<'a> BitBuffer<'a> {
+    /// A reader at bit `bit` of `bytes`.
+    fn at(bytes: &'a [u8], bit: usize) -> Self {
+        let mut b = BitBuffer { bytes, next: bit / 8, acc: 0, have: 0 };
+        b.refill();
+        b.take((bit % 8) as u32);
+        b
+    }
+
+    /// Bits consumed from the start of the stream.
+    #[inline]
+    fn pos(&self) -> usize {
+        8 * self.next - self.have as usize
+    }
+
+    /// At least 56 valid bits in `acc` (zeros past the end).
+    #[inline]
+    fn refill(&mut self) {
+        if let Some(b) = self.bytes.get(self.next..self.next + 8) {
+            // Whole bytes only: the bits after the last whole byte taken are read
+            // again by the next refill, and OR-ing the same bits changes nothing.
+            let word = u64::from_be_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]);
+            self.acc |= word >> self.have;
+            let take = (63 - self.have) >> 3;
+            self.next += take as usize;
+            self.have += 8 * take;
+        } else {
+            while self.have <= 56 {
+                let byte = self.bytes.get(self.next).copied().unwrap_or(0);
+                self.acc |= (byte as u64) << (56 - self.have);
+                self.next += 1;
+                self.have += 8;
+            }
+        }
+    }
+
+    /// Consume `1 <= n <= MAX_ITEM_BITS` bits (after a refill) and return them.
+    #[inline]
+    fn take(&mut self, n: u32) -> u32 {
+        if n == 0 {
+            return 0;
+        }
+        let v = (self.acc >> (64 - n)) as u32;
+        self.acc <<= n;
+        self.have -= n;
+        v
+    }
+
+    /// One item of a column with `code`: its symbol's code, then any raw bits.
+    #[inline(always)]
+    fn item(&mut self, code: &PrefixCode) -> Item {
+        if self.have < MAX_ITEM_BITS {
+            self.refill();
+        }
+        let (s, len) = code.decode((self.acc >> (64 - MAX_CODE_BITS)) as u32);
+        self.acc <<= len;
+        self.have -= len;
+        if s < 31 {
+            Item { q: DIRECT_RESIDUAL[s], zeros: 0 }
+        } else if s < RESIDUAL_SYMBOLS {
+            let raw = self.take(4 + (s as u32 - 31) / 2);
+            Item { q: residual_of(s, raw), zeros: 0 }
+        } else {
+            Item { q: 0, zeros: run_length(s) as u32 }
+        }
+    }
+}
+
+/// One item of a column read at bit `bit` (the row-by-row pass), and the bit after
+/// it. `None`: a bit needed past the stream's end.
+#[inline]
+fn read_item_at(code: &PrefixCode, stream: &[u8], bit: usize) -> Option<(Item, usize)> {
+    let mut bits = BitBuffer::at(stream, bit);
+    let item = bits.item(code);
+    (bits.pos() <= 8 * stream.len()).then_some((item, bits.pos()))
+}
+
+/// Check a mode-3 stream whole (spec 5.4.4: [R-PFX-2] to [R-PFX-4]), reading each
+/// coded column in turn. `stream` runs to the payload's end and starts at absolute
+/// offset `at`. The first `cache_rows` rows' residuals are left in `cache` (cleared
+/// first; row by row, predicted column `j` at `slots[j]`, `row_len` entries per row,
+/// 0 at model-0 columns); `resume` gets each coded column's position at row
+/// `cache_rows`, where [`PrefixRows`] goes on. Memory: the cache and `O(columns)`.
+#[allow(clippy::too_many_arguments)]
+pub fn check_prefix_stream(
+    columns: &[ColumnCoding],
+    codes: &CodeSet,
+    rows: usize,
+    stream: &[u8],
+    at: u64,
+    slots: &[usize],
+    row_len: usize,
+    cache: &mut Vec<i32>,
+    cache_rows: usize,
+    resume: &mut Vec<Cursor>,
+) -> Result<(), SibError> {
+    let cache_rows = cache_rows.min(rows);
+    cache.clear();
+    cache.resize(cache_rows * row_len, 0);
+    resume.clear();
+    let total = 8 * stream.len();
+    let mut bits = BitBuffer::at(stream, 0);
+    // The faults of spec 5.4.4, at the item that starts at bit `start`.
+    let past_end = |t: usize, j: usize| {
+        SibError::new(ErrorCode::BadStream, at + stream.len() as u64, format!("the prefix-coded stream ends inside row {t} of predicted column {j}"))
+    };
+    let past_rows = |t: usize, n: usize, j: usize, start: usize| {
+        SibError::new(
+            ErrorCode::BadStream,
+            at + (start / 8) as u64,
+            format!("a run of {n} zeros at row {t} of predicted column {j} passes the segment's last row ({rows} rows)"),
+        )
+    };
+    // Where the current column starts.
+    let mut resume_start = 0;
+    for (j, col) in columns.iter().enumerate().filter(|(_, c)| c.model != 0) {
+        let code = codes.get(col.model);
+        let slot = slots[j];
+        let mut t = 0usize;
+        // The cached rows: each residual stored (the cache is zero already). Past
+        // the stream's end the reader reads zeros, so running out ([R-PFX-3]) is
+        // checked once per column, and before a run past the last row is reported
+        // (it may come from those zeros).
+        let mut fault = None;
+        while t < cache_rows {
+            let start = bits.pos();
+            let item = bits.item(code);
+            if item.zeros == 0 {
+                cache[t * row_len + slot] = item.q;
+                t += 1;
+            } else {
+                let n = item.zeros as usize;
+                if t + n > rows {
+                    fault = Some((t, n, start));
+                    break;
+                }
+                t += n;
+            }
+        }
+        // Where the row-by-row pass takes over: inside a run that crossed the
+        // cache's end, or at the next item.
+        resume.push(Cursor { bit: bits.pos(), pending_zeros: t.saturating_sub(cache_rows) as u32 });
+        while t < rows && fault.is_none() {
+            let start = bits.pos();
+            let item = bits.item(code);
+            let n = (item.zeros as usize).max(1);
+            if t + n > rows {
+                fault = Some((t, n, start));
+            }
+            t += n;
+        }
+        if bits.pos() > total {
+            // The first item that needed a bit past the end: found again, rarely.
+            let mut again = BitBuffer::at(stream, resume_start);
+            let mut t = 0;
+            while again.pos() <= total {
+                let item = again.item(code);
+                if again.pos() > total {
+                    break;
+                }
+                t += (item.zeros as usize).max(1);
+            }
+            return Err(past_end(t, j));
+        }
+        if let Some((t, n, start)) = fault {
+            return Err(past_rows(t, n, j, start));
+        }
+        resume_start = bits.pos();
+    }
+    // [R-PFX-4]: zero padding to the byte boundary, then nothing.
+    let pad = (8 - bits.pos() % 8) % 8;
+    bits.refill();
+    if bits.take(pad as u32) != 0 {
+        return err(ErrorCode::BadStream, at + ((bits.pos() - 1) / 8) as u64, "padding bits after the prefix-coded stream are not 0");
+    }
+    let used = bits.pos() / 8;
+    if used < stream.len() {
+        return err(ErrorCode::BadStream, at + used as u64, format!("{} bytes follow the prefix-coded stream", stream.len() - used));
+    }
+    Ok(())
+}
+
+/// Decodes the rows of a checked mode-3 stream in row order, from the positions
+/// [`check_prefix_stream`] left (one [`Cursor`] per column with a model).
+pub struct PrefixRows<'a> {
+    columns: &'a [ColumnCoding],
+    codes: &'a CodeSet,
+    stream: &'a [u8],
+    slots: &'a [usize],
+}
+
+impl<'a> PrefixRows<'a> {
+    /// A row reader over a stream that [`check_prefix_stream`] accepted.
+    pub fn new(columns: &'a [ColumnCoding], codes: &'a CodeSet, stream: &'a [u8], slots: &'a [usize]) -> Self {
+        PrefixRows { columns, codes, stream, slots }
+    }
+
+    /// The next row's residuals into `row` (predicted column `j` at `slots[j]`; model-0
+    /// columns untouched), moving `cursors` on by one row.
+    pub fn next_row(&self, cursors: &mut [Cursor], row: &mut [i32]) {
+        let coded = self.columns.iter().enumerate().filter(|(_, c)| c.model != 0);
+        for ((j, col), cur) in coded.zip(cursors.iter_mut()) {
+            if cur.pending_zeros > 0 {
+                cur.pending_zeros -= 1;
+                row[self.slots[j]] = 0;
+                continue;
+            }
+            // The checking pass read these same bits without error.
+            let (item, next) = read_item_at(self.codes.get(col.model), self.stream, cur.bit).unwrap_or((Item { q: 0, zeros: 0 }, cur.bit));
+            row[self.slots[j]] = item.q;
+            cur.bit = next;
+            cur.pending_zeros = item.zeros.saturating_sub(1);
+        }
+    }
+}
+
+/// Most significant bit first.
+struct BitWriter {
+    out: Vec<u8>,
+    acc: u64,
+    filled: u32,
+}
+
+impl BitWriter {
+    fn put(&mut self, value: u32, bits: u32) {
+        self.acc = (self.acc << bits) | value as u64;
+        self.filled += bits;
+        while self.filled >= 8 {
+            self.filled -= 8;
+            self.out.push((self.acc >> self.filled) as u8);
+        }
+    }
+
+    fn finish(mut self) -> Vec<u8> {
+        if self.filled > 0 {
+            self.out.push((self.acc << (8 - self.filled)) as u8);
+        }
+        self.out
+    }
+}
+
+/// A run of `zeros` residuals 0, longest first: runs of 16, then the binary digits of
+/// the rest (the parse spec 5.4.2's weights assume).
+fn put_zeros(w: &mut BitWriter, code: &PrefixCode, zeros: usize) {
+    let mut put = |s: usize| w.put(code.code(s), code.length(s));
+    for _ in 0..zeros / 16 {
+        put(74);
+    }
+    for (digit, s) in [(8, 73), (4, 72), (2, 71), (1, 0)] {
+        if (zeros % 16) & digit != 0 {
+            put(s);
+        }
+    }
+}
+
+/// Encode residuals (`rows x columns.len()`, row by row) as a mode-3 stream (spec
+/// 5.4.4): each column with a model in turn, runs of zeros coded longest first.
+/// Empty when no column has a model.
+pub fn encode_prefix_stream(columns: &[ColumnCoding], rows: usize, residuals: &[i32]) -> Result<Vec<u8>, Unencodable> {
+    let c = columns.len();
+    assert_eq!(residuals.len(), rows * c, "encode_prefix_stream: residual count");
+    check_encodable(columns, residuals)?;
+    let mut w = BitWriter { out: Vec::new(), acc: 0, filled: 0 };
+    for (j, col) in columns.iter().enumerate().filter(|(_, c)| c.model != 0) {
+        let code = PrefixCode::new(col.model);
+        let mut zeros = 0usize;
+        for t in 0..rows {
+            let q = residuals[t * c + j];
+            if q == 0 {
+                zeros += 1;
+                continue;
+            }
+            put_zeros(&mut w, &code, zeros);
+            zeros = 0;
+            let (s, bits, raw) = symbol_of(q);
+            w.put(code.code(s), code.length(s));
+            if bits > 0 {
+                w.put(raw, bits);
+            }
+        }
+        put_zeros(&mut w, &code, zeros);
+    }
+    Ok(w.finish())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn code_lengths_match_the_spec_check_value() {
+        assert_eq!(code_lengths_crc(), CODE_LENGTHS_CRC);
+    }
+
+    #[test]
+    fn every_code_is_complete_and_within_15_bits() {
+        for lengths in CODE_LENGTHS.iter() {
+            assert!(lengths.iter().all(|&l| (1..=15).contains(&l)));
+            let kraft: u64 = lengths.iter().map(|&l| 1u64 << (15 - l)).sum();
+            assert_eq!(kraft, 1 << 15);
+        }
+    }
+}
