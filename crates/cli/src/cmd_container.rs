@@ -331,7 +331,7 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
                     s.offset,
                     s.first_frame,
                     s.rows,
-                    format!("{:?}", s.mode).to_lowercase(),
+                    s.mode.name(),
                     if s.anchored { "yes" } else { "-" },
                     s.table_len,
                     s.payload_bytes,

@@ -107,6 +107,11 @@ pub struct CodecArgs {
     /// the segment length (default 480).
     #[arg(long, conflicts_with_all = ["max_ratio", "fdf", "k", "paper", "open_loop", "exhaustive", "rqt", "bits", "v1"])]
     pub predictive: bool,
+    /// Code the predictive residuals with SIB 1.4's prefix codes (mode 3) instead of
+    /// rANS (mode 2): the same residuals and frames, a file about 7 % larger that
+    /// decodes with several times fewer instructions; read by 1.4 decoders only.
+    #[arg(long, conflicts_with_all = ["max_ratio", "fdf", "k", "paper", "open_loop", "exhaustive", "rqt", "bits", "v1"])]
+    pub prefix_codes: bool,
     /// The SIB 1.0 encoder of the paper (index tables and sparsing, read by every SIB
     /// decoder), with its default goal eq. (10) unless a goal is given. Implied by any
     /// v1.0-only option.
@@ -227,6 +232,7 @@ impl CodecArgs {
                 portability: self.portability(),
                 step_weights: codec::predictive::StepWeights::ForGoal,
                 step_allocation: codec::predictive::StepAllocation::PerColumn,
+                coder: if self.prefix_codes { sibap::predictive::ResidualCoder::Prefix } else { sibap::predictive::ResidualCoder::Rans },
             };
             return Ok(Job { v1: self.v1_options()?, predictive: Some(p) });
         }
@@ -477,8 +483,14 @@ fn print_report(r: &Report, job: &Job, e: &Encoded) {
     }
     let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
     let predictive = e.file.segments.iter().filter(|s| s.mode() == container::CodingMode::Predictive).count();
-    let modes =
-        if predictive > 0 { format!("{predictive} predictive") } else { format!("{} sparse, {} dense", r.sparse_segments, r.segments - r.sparse_segments) };
+    let prefix = e.file.segments.iter().filter(|s| s.mode() == container::CodingMode::PredictivePrefix).count();
+    let modes = if prefix > 0 {
+        format!("{prefix} predictive, prefix-coded")
+    } else if predictive > 0 {
+        format!("{predictive} predictive")
+    } else {
+        format!("{} sparse, {} dense", r.sparse_segments, r.segments - r.sparse_segments)
+    };
     println!(
         "params    F = {} (FDF), n_d = {}: {} ({modes}), {}",
         r.fdf,

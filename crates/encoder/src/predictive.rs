@@ -21,8 +21,8 @@
 
 use super::prep::Prepared;
 use super::{portable, skel_for_file, EncodeError, Encoded, Goal, LoopMode, Params, Portability, Settings, Stats, Variant};
-use sibap::format::VERSION_MINOR_PREDICTIVE;
-use sibap::predictive::{frequency, step_of_code, symbol_of, ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT, PROB_BITS, SYMBOLS};
+use sibap::format::{VERSION_MINOR, VERSION_MINOR_MASKED_POSE, VERSION_MINOR_PREDICTIVE, VERSION_MINOR_PREFIX, VERSION_MINOR_SORTED_COLUMNS};
+use sibap::predictive::{frequency, step_of_code, symbol_of, ColumnCoding, Predictor, ResidualCoder, MAX_ABS_RESIDUAL, MODEL_COUNT, PROB_BITS, SYMBOLS};
 use sibap::{FileHeader, Segment, SegmentBody, SibFile};
 use sibap_motion::metrics::{ErrorReport, Reference, Space};
 use sibap_motion::Motion;
@@ -63,6 +63,10 @@ pub struct PredictiveOptions {
     pub step_weights: StepWeights,
     /// Whether columns may get their own steps where the error splits by column.
     pub step_allocation: StepAllocation,
+    /// How the residuals are coded: mode 2's rANS (the default: the smaller file) or
+    /// mode 3's prefix codes (SIB 1.4: about 7 % larger, several times fewer
+    /// instructions to decode). The residuals are the same either way.
+    pub coder: ResidualCoder,
 }
 
 /// Where the columns' steps come from.
@@ -92,6 +96,7 @@ impl Default for PredictiveOptions {
             portability: Portability::DefaultLimits,
             step_weights: StepWeights::ForGoal,
             step_allocation: StepAllocation::PerColumn,
+            coder: ResidualCoder::Rans,
         }
     }
 }
@@ -468,7 +473,7 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         file_columns.sort_by_key(|&j| prep.column_order[j]);
     }
     let column_order: Vec<u16> = file_columns.iter().map(|&j| prep.column_order[j]).collect();
-    let header = super::with_head_layout(
+    let mut header = super::with_head_layout(
         FileHeader {
             version_minor: VERSION_MINOR_PREDICTIVE,
             profile: prep.profile,
@@ -485,6 +490,10 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
         },
         layout,
     );
+    if opts.coder == ResidualCoder::Prefix {
+        // [ENC-3]: a 1.3 reader rejects mode 3 with UNKNOWN_CODING_MODE; 4 says why.
+        header.version_minor = VERSION_MINOR_PREFIX;
+    }
     // Memory: each segment's columns are consumed as its file segment is built, so
     // the residuals exist once (file layout) and the reconstructions not at all.
     let Coding { starts: mut last, segments: coded_segments, decoded_motion } = coding;
@@ -510,8 +519,17 @@ pub fn encode_predictive(motion: &Motion, opts: &PredictiveOptions) -> Result<En
             rows: rows as u16,
             anchor,
             table: Vec::new(),
-            body: SegmentBody::Predictive { columns: cols.iter().map(|c| c.coding).collect(), floats: Vec::new(), residuals },
+            body: SegmentBody::Predictive { columns: cols.iter().map(|c| c.coding).collect(), floats: Vec::new(), residuals, coder: opts.coder },
         });
+    }
+    if segments.is_empty() {
+        // A one-frame motion has no segment, so no mode to declare ([ENC-3]): the
+        // version the head layout alone needs (3 sorted, 2 masked, else 0).
+        header.version_minor = match (header.columns_sorted, header.pose_masked) {
+            (true, _) => VERSION_MINOR_SORTED_COLUMNS,
+            (false, true) => VERSION_MINOR_MASKED_POSE,
+            (false, false) => VERSION_MINOR,
+        };
     }
     let file = SibFile { header, skeleton: skel_for_file(motion, &prep), segments, ancillary: Vec::new() };
     portable::check_file(&file, opts.portability, &mut limits_raised)?;

@@ -5,7 +5,7 @@
 
 use proptest::prelude::*;
 use sibap::format::{self, CodingMode, FileHeader, Profile};
-use sibap::predictive::{decode_residuals, encode_residuals, ColumnCoding, Predictor, MODEL_COUNT, STREAM_HEAD};
+use sibap::predictive::{decode_residuals, encode_residuals, symbol_of, ColumnCoding, Predictor, ResidualCoder, MODEL_COUNT, STREAM_HEAD};
 use sibap::FrameRate;
 use sibap::{decode, DecoderOptions, ErrorCode, Event, Segment, SegmentBody, SibFile, StreamDecoder};
 use sibap_encoder::predictive::{encode_predictive, PredictiveOptions, StepAllocation, StepWeights, DEFAULT_DEF_CM};
@@ -52,7 +52,7 @@ fn spec_reconstruction(file: &SibFile) -> Vec<f32> {
     let mut pose = h.initial_pose.clone();
     let mut out = pose.clone();
     for s in &file.segments {
-        let SegmentBody::Predictive { columns, floats, residuals } = &s.body else { panic!("predictive segments only") };
+        let SegmentBody::Predictive { columns, floats, residuals, .. } = &s.body else { panic!("predictive segments only") };
         let r = s.rows as usize;
         assert_eq!((columns.len(), floats.len(), residuals.len()), (c, r * f, r * c), "segment shapes");
         if let Some(anchor) = &s.anchor {
@@ -151,6 +151,79 @@ fn demo_walk_meets_the_default_bound_and_decodes_everywhere() {
     let v1 = encode(&motion, &EncodeOptions::fixed(0, 120, 0.1)).unwrap();
     // The v1.0 encoder never masks: its files are for every SIB decoder.
     assert_eq!((v1.file.header.version_minor, v1.file.header.pose_masked), (0, false));
+}
+
+/// The bits spec 5.4.4 spends on one column of residuals: each nonzero residual's
+/// code and escape bits, each run of zeros as runs of 16 and the binary digits of the
+/// rest, with the code lengths of spec 5.4.3.
+fn prefix_column_bits(model: u8, residuals: impl Iterator<Item = i32>) -> usize {
+    let len = &sibap::prefix::CODE_LENGTHS[model as usize - 1];
+    let zeros_bits = |n: usize| {
+        let digits: usize = [(8, 73), (4, 72), (2, 71), (1, 0)].iter().filter(|(d, _)| (n % 16) & d != 0).map(|&(_, s)| len[s] as usize).sum();
+        n / 16 * len[74] as usize + digits
+    };
+    let (mut bits, mut zeros) = (0, 0);
+    for q in residuals {
+        if q == 0 {
+            zeros += 1;
+            continue;
+        }
+        bits += zeros_bits(zeros);
+        zeros = 0;
+        let (s, raw_bits, _) = symbol_of(q);
+        bits += len[s] as usize + raw_bits as usize;
+    }
+    bits + zeros_bits(zeros)
+}
+
+/// `--prefix-codes` (mode 3, SIB 1.4) codes the same residuals as mode 2: the same
+/// frames bit for bit in every reader, a file that says 1.4, and a size that is spec
+/// 5.4's layout with `S = ceil(bits / 8)` counted from the code lengths.
+#[test]
+fn prefix_codes_give_mode_2s_frames_in_a_file_of_the_spec_size() {
+    let motion = sibap_motion::demo::walk();
+    for nd in [480, 37] {
+        let base = PredictiveOptions { segment_frames: nd, anchor_every: Some(2), ..PredictiveOptions::default() };
+        let rans = encode_predictive(&motion, &base).unwrap();
+        let prefix = encode_predictive(&motion, &PredictiveOptions { coder: ResidualCoder::Prefix, ..base.clone() }).unwrap();
+        assert_eq!(prefix.file.header.version_minor, 4, "a file with mode-3 segments says 1.4");
+        assert!(prefix.file.segments.iter().all(|s| s.mode() == CodingMode::PredictivePrefix));
+        assert_eq!(rans.file.segments.len(), prefix.file.segments.len());
+        for (a, b) in rans.file.segments.iter().zip(&prefix.file.segments) {
+            let (SegmentBody::Predictive { columns: ca, residuals: ra, .. }, SegmentBody::Predictive { columns: cb, residuals: rb, .. }) = (&a.body, &b.body)
+            else {
+                panic!("predictive segments")
+            };
+            assert!(ca == cb && ra == rb && a.anchor == b.anchor, "the same columns, residuals and anchors");
+        }
+        assert_eq!(bits(&prefix.decoded), bits(&rans.decoded), "mode 3 decodes to mode 2's frames");
+        check_encoded(&prefix);
+        // The size: mode 2's layout with each stream replaced by the prefix stream.
+        let h = &prefix.file.header;
+        let stream_bytes = |file: &SibFile, prefix_coded: bool| -> usize {
+            file.segments
+                .iter()
+                .map(|s| {
+                    let SegmentBody::Predictive { columns, residuals, .. } = &s.body else { unreachable!() };
+                    if prefix_coded {
+                        let c = columns.len();
+                        let bits: usize = (0..c)
+                            .filter(|&j| columns[j].model != 0)
+                            .map(|j| prefix_column_bits(columns[j].model, residuals.iter().skip(j).step_by(c).copied()))
+                            .sum();
+                        bits.div_ceil(8)
+                    } else {
+                        encode_residuals(columns, s.rows as usize, residuals).unwrap().len()
+                    }
+                })
+                .sum()
+        };
+        let want = size_from_layout(&prefix.file) - stream_bytes(&prefix.file, false) + stream_bytes(&prefix.file, true);
+        assert_eq!(prefix.bytes.len(), want, "n_d {nd}: the file is spec 5.4's size");
+        let report = sibap::validator::validate(&prefix.bytes);
+        assert!(report.valid && report.warnings == 0, "{}", report.to_text("prefix"));
+        assert!(h.coded_dofs() > 0);
+    }
 }
 
 #[test]
@@ -394,9 +467,21 @@ fn options_out_of_range_are_rejected() {
 #[test]
 fn one_frame_motion_has_no_segments() {
     let motion = sibap_motion::demo::walk_frames(1);
-    let out = encode_predictive(&motion, &PredictiveOptions::default()).unwrap();
-    assert!(out.file.segments.is_empty());
-    check_encoded(&out);
+    for coder in [ResidualCoder::Rans, ResidualCoder::Prefix] {
+        let out = encode_predictive(&motion, &PredictiveOptions { coder, ..PredictiveOptions::default() }).unwrap();
+        assert!(out.file.segments.is_empty());
+        // No segment, so no mode to declare ([ENC-3]): only the head layout's version.
+        let h = &out.file.header;
+        let want = if h.columns_sorted {
+            3
+        } else if h.pose_masked {
+            2
+        } else {
+            0
+        };
+        assert_eq!(h.version_minor, want, "{coder:?}");
+        check_encoded(&out);
+    }
 }
 
 #[test]
@@ -430,7 +515,8 @@ fn small_file(columns: Vec<ColumnCoding>, floats: Vec<f32>, residuals: Vec<i32>,
         column_order: vec![2, 0, 1],
         initial_pose: vec![1.0, -2.0, 0.5],
     };
-    let seg = Segment { first_frame: 1, rows, anchor: None, table: vec![], body: SegmentBody::Predictive { columns, floats, residuals } };
+    let seg =
+        Segment { first_frame: 1, rows, anchor: None, table: vec![], body: SegmentBody::Predictive { columns, floats, residuals, coder: ResidualCoder::Rans } };
     SibFile { header, skeleton: None, segments: vec![seg], ancillary: vec![] }
 }
 

@@ -257,7 +257,8 @@ fn encode_error(e: EncodeError) -> PyErr {
 ///   None. With a skeleton, errors are joint positions in cm (file units without a
 ///   known scale); without, value units.
 /// - ``mode``: ``"predictive"`` (SIB 1.1 predictive segments, the smallest files; the
-///   default), ``"improved"`` (SIB 1.0 BAP-Indexing/Sparsing with the improved
+///   default), ``"prefix"`` (the same residuals and frames as SIB 1.4 prefix-coded
+///   segments, mode 3: a few per cent larger, cheaper to decode), ``"improved"`` (SIB 1.0 BAP-Indexing/Sparsing with the improved
 ///   encoder's choices) or ``"paper"`` (SIB 1.0 with the paper's choices).
 /// - goal: ``max_def_cm`` (DEF at most X; the predictive default is 2), or
 ///   ``max_error_cm`` (largest joint error at most X), or, for the 1.0 modes,
@@ -323,14 +324,16 @@ fn encode<'py>(
         (None, None) => None,
     };
     let bytes = match mode {
-        "predictive" => {
+        "predictive" | "prefix" => {
             if max_ratio.is_some() || fdf.is_some() || k.is_some() {
-                return Err(PyValueError::new_err("max_ratio, fdf and k are options of the 1.0 modes (\"improved\", \"paper\"), not of \"predictive\""));
+                return Err(PyValueError::new_err(format!("max_ratio, fdf and k are options of the 1.0 modes (\"improved\", \"paper\"), not of {mode:?}")));
             }
+            let coder = if mode == "prefix" { sibap::predictive::ResidualCoder::Prefix } else { sibap::predictive::ResidualCoder::Rans };
             let opts = PredictiveOptions {
                 goal: bound_goal,
                 segment_frames: segment_frames.unwrap_or(sibap_encoder::predictive::DEFAULT_SEGMENT_FRAMES),
                 anchor_every,
+                coder,
                 ..PredictiveOptions::default()
             };
             py.detach(|| encode_predictive(&motion, &opts)).map_err(encode_error)?.bytes
@@ -359,7 +362,7 @@ fn encode<'py>(
                 r => r.map_err(encode_error)?.bytes,
             }
         }
-        other => return Err(PyValueError::new_err(format!("unknown mode {other:?}: expected \"predictive\", \"improved\" or \"paper\""))),
+        other => return Err(PyValueError::new_err(format!("unknown mode {other:?}: expected \"predictive\", \"prefix\", \"improved\" or \"paper\""))),
     };
     Ok(PyBytes::new(py, &bytes))
 }
@@ -376,7 +379,7 @@ fn sibap_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SibError", errors.getattr("SibError")?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("SPEC_VERSION", sibap::conformance::SPEC_VERSION)?;
-    m.add("MODES", PyTuple::new(py, ["predictive", "improved", "paper"])?)?;
+    m.add("MODES", PyTuple::new(py, ["predictive", "prefix", "improved", "paper"])?)?;
     m.add_function(wrap_pyfunction!(decode, m)?)?;
     m.add_function(wrap_pyfunction!(read_header, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;

@@ -51,7 +51,7 @@ def walk20(corpus, tmp_path_factory):
 def test_versions():
     assert re.fullmatch(r"\d+\.\d+\.\d+", sibap.__version__)
     assert sibap.SPEC_VERSION.startswith("SIB ")
-    assert sibap.MODES == ("predictive", "improved", "paper")
+    assert sibap.MODES == ("predictive", "prefix", "improved", "paper")
 
 
 # ---------------------------------------------------------------------------------
@@ -198,7 +198,7 @@ def wave(n=240, dofs=6):
     return (30.0 * np.sin(2 * np.pi * (0.5 + np.arange(dofs)) * t / 2.0) + 5.0 * np.arange(dofs)).astype(np.float32)
 
 
-@pytest.mark.parametrize("mode", ["predictive", "improved", "paper"])
+@pytest.mark.parametrize("mode", ["predictive", "prefix", "improved", "paper"])
 def test_round_trip_every_mode(mode):
     x = wave()
     data = sibap.encode(x, 120, max_def_cm=0.5, mode=mode)
@@ -209,6 +209,15 @@ def test_round_trip_every_mode(mode):
     # Without a skeleton DEF is the per-frame sum of value errors: each error is below it.
     assert np.abs(y - x).max() <= 0.5 + 1e-4
     assert len(data) < x.nbytes
+
+
+def test_prefix_mode_decodes_to_the_predictive_frames():
+    # Mode 3 codes mode 2's residuals: the same frames, bit for bit; the file says 1.4.
+    x = wave()
+    rans = sibap.encode(x, 120, max_def_cm=0.5, mode="predictive")
+    prefix = sibap.encode(x, 120, max_def_cm=0.5, mode="prefix")
+    assert prefix[16 + 1] == 4 and rans != prefix
+    assert sibap.decode(prefix).tobytes() == sibap.decode(rans).tobytes()
 
 
 def test_round_trip_with_a_skeleton_from_read_motion(walk20):

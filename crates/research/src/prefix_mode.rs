@@ -512,7 +512,7 @@ impl PrefixFile {
     pub fn from_sib(file: &SibFile) -> Result<PrefixFile, ConvertError> {
         let mut segments = Vec::with_capacity(file.segments.len());
         for (i, seg) in file.segments.iter().enumerate() {
-            let SegmentBody::Predictive { columns, floats, residuals } = &seg.body else {
+            let SegmentBody::Predictive { columns, floats, residuals, .. } = &seg.body else {
                 return Err(ConvertError::NotPredictive(i));
             };
             segments.push(PrefixSegment {

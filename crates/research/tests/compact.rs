@@ -48,6 +48,7 @@ fn tiny_file(q: [i32; 4], model: u8) -> SibFile {
         columns: vec![ColumnCoding { step_code: 128, predictor: Predictor::Previous, model }],
         floats: vec![],
         residuals: q.to_vec(),
+        coder: sibap::predictive::ResidualCoder::Rans,
     };
     let segment = Segment { first_frame: 1, rows: 4, anchor: None, table: vec![], body };
     SibFile { header, skeleton: None, segments: vec![segment], ancillary: vec![] }

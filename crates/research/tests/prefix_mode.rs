@@ -42,3 +42,46 @@ fn the_candidate_decodes_every_corpus_clip_to_mode_2_frames() {
         assert!((0.95..=1.13).contains(&ratio), "{}: candidate / SIB 1.3 = {ratio:.3}", clip.display());
     }
 }
+
+/// The prototype measured the format SIB 1.4 adopted: on every corpus clip encoded
+/// as `sibap encode --prefix-codes` does, each mode-3 segment's stream in the file
+/// is, byte for byte, the prototype's stream of the same residuals (less the zero
+/// bytes it keeps in memory after a stream), so the prototype's fast decoder (19
+/// instructions per value, docs/results.md) reads the adopted streams.
+#[test]
+#[cfg_attr(corpus_missing, ignore = "needs the CMU corpus at ../shared/corpus")]
+fn the_prototype_streams_are_the_adopted_mode_3_streams() {
+    use sibap::predictive::ResidualCoder;
+    use sibap::SegmentBody;
+    let corpus = sibap_testkit::corpus();
+    let mut clips: Vec<_> = ["amc", "bvh", "bap"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(corpus.join(d)).expect("a corpus directory"))
+        .map(|e| e.expect("a directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "amc" || x == "bvh" || x == "bap"))
+        .collect();
+    clips.sort();
+    assert!(clips.len() >= 25, "the corpus has its clips: {clips:?}");
+    let mut segments = 0;
+    for clip in &clips {
+        let mut motion = sibap_motion::load(clip, None, None).expect("a corpus clip loads");
+        sibap_motion::units::resolve(&mut motion, None);
+        let opts = PredictiveOptions { coder: ResidualCoder::Prefix, ..PredictiveOptions::default() };
+        let encoded = encode_predictive(&motion, &opts).expect("the clip encodes");
+        let file = SibFile::read(&encoded.bytes, &Default::default()).expect("a valid file");
+        let chunks = sibap::decoder::list_chunks(&encoded.bytes, &Default::default()).0;
+        let segm = chunks.iter().filter(|c| c.chunk_type == "SEGM");
+        for (seg, chunk) in file.segments.iter().zip(segm) {
+            let SegmentBody::Predictive { columns, residuals, coder, .. } = &seg.body else { panic!("predictive") };
+            assert_eq!(*coder, ResidualCoder::Prefix);
+            let payload = &encoded.bytes[chunk.offset as usize + 8..chunk.offset as usize + 8 + chunk.length as usize];
+            let mut prototype = sibap_research::prefix_mode::encode_stream(columns, seg.rows as usize, residuals);
+            prototype.truncate(prototype.len() - sibap_research::prefix_mode::STREAM_SLACK);
+            assert!(payload.ends_with(&prototype), "{}: the file's stream differs from the prototype's", clip.display());
+            let head = 12 + 4 * seg.anchor.as_ref().map_or(0, Vec::len) + 3 * columns.len() + 4 * seg.rows as usize * file.header.fdf as usize;
+            assert_eq!(payload.len() - head, prototype.len(), "{}: stream length", clip.display());
+            segments += 1;
+        }
+    }
+    assert!(segments >= clips.len());
+}
