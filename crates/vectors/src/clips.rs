@@ -1,6 +1,7 @@
 //! Seeded clips: the segment generators ([`gen_segments`] for modes 0 and 1,
-//! [`pred_segment`] and [`gen_pred`] for mode 2), their plans, and the base clips
-//! most vectors are made from ([`base`], [`base_sparse`], [`base_pred`], ...).
+//! [`pred_segment`] and [`gen_pred`] for mode 2, [`in_mode_3`] for mode 3), their
+//! plans, and the base clips most vectors are made from ([`base`], [`base_sparse`],
+//! [`base_pred`], [`base_pfx`], ...).
 
 use crate::rng::Rng;
 use crate::writer::{Cell, Clip, Head, Pred, Seg};
@@ -166,6 +167,21 @@ pub(crate) fn base_pred_fdf() -> Clip {
     let head = pred_head(17, 7, vec![6, 1, 4, 0, 2, 5, 3], 2, 8, 0x9F);
     let segs = gen_pred(&head, 51, &[], |s| Some(PredPlan { anchor: s == 1, cols: pred_cols(5, s + 1) }));
     Clip { head, skel: None, segs }
+}
+
+/// `clip` with every predictive segment in mode 3 (the same columns, floats and
+/// residuals, so the same frames: spec 5.4) and version 1.4 (spec 11 SHOULD).
+pub(crate) fn in_mode_3(mut clip: Clip) -> Clip {
+    clip.head.minor = 4;
+    clip.segs = clip.segs.into_iter().map(|s| if s.mode == 2 { s.into_prefix() } else { s }).collect();
+    clip
+}
+
+/// The base prefix-coded clip: [`base_pred`] in mode 3 (25 frames, M = 8 with DOF 4
+/// uncoded, m = 7 shuffled, three segments of 8 rows, every predictor, models 0
+/// between coded ones).
+pub(crate) fn base_pfx() -> Clip {
+    in_mode_3(base_pred())
 }
 
 /// Three predicted columns, the third of model 0: only two columns code residuals,

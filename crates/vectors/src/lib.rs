@@ -16,10 +16,12 @@
 //! ([`code_token`]).
 //!
 //! Layout: `writer` (the little chunk and file writer),
-//! `rans` (mode 2 stated once more), `rng`, `skel`, `clips` (seeded segments and the
+//! `rans` (mode 2 stated once more), `prefix` (mode 3 stated once more: code lengths,
+//! stream writer, bit-level reader), `rng`, `skel`, `clips` (seeded segments and the
 //! base clips), `builder`, [`REQUIREMENTS`], the definitions by concern (`valid`,
 //! `limits`, `framing`, `head`, `segments`, `skel_invalid`, `predictive_valid`,
-//! `predictive_invalid`, `pose_mask`, `corpus`), [`manifest()`] and the coverage table, and
+//! `predictive_invalid`, `pose_mask`, `sorted_columns`, `prefix_valid`,
+//! `prefix_invalid`, `corpus`), [`manifest()`] and the coverage table, and
 //! [`generate`] (the suite directory: plan, check, atomic writes).
 //!
 //! [`manifest()`] takes the SHA-256 function as a parameter; [`generate`] passes
@@ -42,6 +44,9 @@ mod manifest;
 mod pose_mask;
 mod predictive_invalid;
 mod predictive_valid;
+mod prefix;
+mod prefix_invalid;
+mod prefix_valid;
 mod rans;
 mod requirements;
 mod rng;
@@ -60,7 +65,7 @@ pub use writer::crc32;
 
 /// Bumped whenever a vector is added, changed or removed (with a note in
 /// `conformance/CHANGES.md`).
-pub const SUITE_VERSION: u32 = 7;
+pub const SUITE_VERSION: u32 = 8;
 
 // ---------------------------------------------------------------------------------
 // Vectors
@@ -127,6 +132,8 @@ pub fn synthetic_vectors() -> Vec<Vector> {
     pose_mask::invalid_pose_mask(&mut b);
     sorted_columns::valid_sorted_columns(&mut b);
     sorted_columns::invalid_sorted_columns(&mut b);
+    prefix_valid::valid_prefix(&mut b);
+    prefix_invalid::invalid_prefix(&mut b);
     b.out
 }
 

@@ -190,7 +190,7 @@ pub(crate) fn valid_predictive(b: &mut Builder) {
             Pred { cols: vec![[0, 2, 0], [1, 1, 0], [254, 0, 0], [128, 2, 0]], floats: zero_floats(3), q: vec![0; 12], stream: None },
         );
         let clip = Clip { head, skel: None, segs: vec![seg0, seg1] };
-        assert_eq!(clip.segs[1].pred().stream(3), Vec::<u8>::new(), "all models 0: no stream");
+        assert_eq!(clip.segs[1].stream(), Vec::<u8>::new(), "all models 0: no stream");
         assert_eq!(out_bits(&clip, 1, 0), 0x8000_0000, "a float column adding -0.0 keeps -0.0");
         assert_eq!(out_bits(&clip, 1, 1), 0, "a model-0 column turns -0.0 into +0.0");
         assert_eq!(out_bits(&clip, 4, 3), 0, "after the -0.0 anchor too");

@@ -86,7 +86,8 @@ pub(crate) fn invalid_segments(b: &mut Builder) {
         );
     }
     // UNKNOWN_CODING_MODE (R-SEG-3)
-    seg(b, "x-mode-3", "coding mode 3 (the first value SIB 1.1 leaves undefined)", &["R-SEG-3"], 2, &|p| p[6] = 3, ErrorCode::UnknownCodingMode, 6);
+    // (Mode 3 is defined since SIB 1.4: a dense segment saying 3 is x-tablelen-pfx-dense-as-mode-3.)
+    seg(b, "x-mode-4", "coding mode 4 (the first value SIB 1.4 leaves undefined)", &["R-SEG-3"], 2, &|p| p[6] = 4, ErrorCode::UnknownCodingMode, 6);
     seg(
         b,
         "x-tablelen-pred-dense-as-mode-2",

@@ -1,13 +1,13 @@
 //! The generator's own writer: logical header, segments and chunks.
 //!
 //! Every field of `HEAD` is held raw ([`Head`]) so invalid headers can be written;
-//! segments ([`Seg`], with [`Pred`] for mode 2), chunks ([`Chunk`], CRC computed
-//! unless overridden) and files ([`File`]) are written byte by byte, not with the
-//! model's canonical writer. A [`Clip`] also computes its expected output with a
+//! segments ([`Seg`], with [`Pred`] for modes 2 and 3), chunks ([`Chunk`], CRC
+//! computed unless overridden) and files ([`File`]) are written byte by byte, not with
+//! the model's canonical writer. A [`Clip`] also computes its expected output with a
 //! literal implementation of spec 7.1 and 5.3.2 ([`Clip::frames`]), or that of a
 //! decoder making one of the mistakes of [`Decoder`].
 
-use crate::rans;
+use crate::{prefix, rans};
 use sibap::format::{DONE, HEAD, SEGM, SIGNATURE, SKEL};
 
 /// Every field of `HEAD`, raw, so invalid headers can be written.
@@ -161,11 +161,14 @@ pub(crate) struct Seg {
     pub(crate) table: Vec<f32>,
     /// `rows` rows of `m` cells, coded-column order (modes 0 and 1).
     pub(crate) cells: Vec<Vec<Cell>>,
-    /// Mode 2: the predictive body (then `cells` is empty and `table` too).
+    /// Modes 2 and 3: the predictive body (then `cells` is empty and `table` too).
+    /// The two modes share it; `mode` says which stream is written (rANS, or prefix
+    /// codes: spec 5.4, "only the stream differs").
     pub(crate) pred: Option<Pred>,
 }
 
-/// The body of a predictive segment (spec 5.3), as the generator writes it.
+/// The body of a predictive segment (spec 5.3; mode 3, 5.4, is the same body with
+/// another stream), as the generator writes it.
 #[derive(Clone, Debug)]
 pub(crate) struct Pred {
     /// Per predicted column `j = F..m`: `[step_code, predictor, model]`, written as given.
@@ -175,14 +178,8 @@ pub(crate) struct Pred {
     /// `r * (m - F)` residuals, row by row (0 in columns of model 0).
     pub(crate) q: Vec<i32>,
     /// The stream as written when it is not the generator's encoding of `q`
-    /// (invalid vectors).
+    /// (invalid vectors; a mode-3 parse of the zeros other than longest first).
     pub(crate) stream: Option<Vec<u8>>,
-}
-
-impl Pred {
-    pub(crate) fn stream(&self, rows: usize) -> Vec<u8> {
-        self.stream.clone().unwrap_or_else(|| rans::encode(&self.cols, rows, &self.q))
-    }
 }
 
 impl Seg {
@@ -193,17 +190,41 @@ impl Seg {
     pub(crate) fn predictive(first: u32, rows: u16, anchor: Option<Vec<f32>>, pred: Pred) -> Seg {
         Seg { first, rows, mode: 2, flags: anchor.is_some() as u8, table_len: 0, anchor, table: vec![], cells: vec![], pred: Some(pred) }
     }
+    /// A prefix-coded (mode 3) segment of `rows` rows.
+    pub(crate) fn prefix(first: u32, rows: u16, anchor: Option<Vec<f32>>, pred: Pred) -> Seg {
+        Seg { mode: 3, ..Seg::predictive(first, rows, anchor, pred) }
+    }
+    /// This predictive segment in mode 3: the same columns, floats and residuals,
+    /// so the same frames (spec 5.4), with the prefix-coded stream.
+    pub(crate) fn into_prefix(mut self) -> Seg {
+        assert!(self.mode == 2 && self.pred.as_ref().is_some_and(|p| p.stream.is_none()), "a mode-2 segment with the generator's stream");
+        self.mode = 3;
+        self
+    }
+    /// The stream as written: the override, else the generator's encoding of the
+    /// residuals in the segment's mode.
+    pub(crate) fn stream(&self) -> Vec<u8> {
+        let pr = self.pred();
+        if let Some(s) = &pr.stream {
+            return s.clone();
+        }
+        match self.mode {
+            2 => rans::encode(&pr.cols, self.rows as usize, &pr.q),
+            3 => prefix::encode(&pr.cols, self.rows as usize, &pr.q),
+            m => panic!("a predictive body in a segment of mode {m}"),
+        }
+    }
     pub(crate) fn pred(&self) -> &Pred {
         self.pred.as_ref().expect("a predictive segment")
     }
     pub(crate) fn pred_mut(&mut self) -> &mut Pred {
         self.pred.as_mut().expect("a predictive segment")
     }
-    /// Mode 2: offset of the float block inside the payload.
+    /// Modes 2 and 3: offset of the float block inside the payload.
     pub(crate) fn floats_at(&self) -> usize {
         self.data_at() + 3 * self.pred().cols.len()
     }
-    /// Mode 2: offset of the stream inside the payload (its first state).
+    /// Modes 2 and 3: offset of the stream inside the payload (mode 2: its first state).
     pub(crate) fn stream_at(&self) -> usize {
         self.floats_at() + 4 * self.pred().floats.len()
     }
@@ -232,7 +253,7 @@ impl Seg {
             for v in &pr.floats {
                 p.extend_from_slice(&v.to_le_bytes());
             }
-            p.extend_from_slice(&pr.stream(self.rows as usize));
+            p.extend_from_slice(&self.stream());
             return p;
         }
         let put = |p: &mut Vec<u8>, c: &Cell| match *c {
@@ -346,7 +367,9 @@ impl Clip {
     }
 
     /// Spec 7.1 (and 5.3.2 for predictive segments), literally: the expected output,
-    /// or the index of the first segment whose pose is not finite after its last row.
+    /// or the index of the first segment whose pose is not finite after its last row
+    /// (for a [`Decoder::Prefix`] mistake, also the first segment whose stream it
+    /// rejects).
     pub(crate) fn frames(&self) -> Result<Vec<f32>, usize> {
         self.frames_as(Decoder::Conforming)
     }
@@ -370,8 +393,23 @@ impl Clip {
             if let Some(pr) = &seg.pred {
                 let f = h.fdf as usize;
                 let c = h.m() - f;
-                let q = rans::decode(&pr.cols, seg.rows as usize, &pr.stream(seg.rows as usize)).expect("a predictive segment of a valid clip decodes");
-                assert_eq!(q, pr.q, "the generator's rANS coder round-trips");
+                let rows = seg.rows as usize;
+                let q = match (seg.mode, dec) {
+                    (3, Decoder::Prefix(how)) => match prefix::decode_as(&pr.cols, rows, &seg.stream(), how) {
+                        Ok((q, _)) => q,
+                        Err(_) => return Err(s),
+                    },
+                    (3, _) => {
+                        let q = prefix::decode(&pr.cols, rows, &seg.stream()).expect("a prefix-coded segment of a valid clip decodes");
+                        assert_eq!(q, pr.q, "the generator's prefix coder round-trips");
+                        q
+                    }
+                    _ => {
+                        let q = rans::decode(&pr.cols, rows, &seg.stream()).expect("a predictive segment of a valid clip decodes");
+                        assert_eq!(q, pr.q, "the generator's rANS coder round-trips");
+                        q
+                    }
+                };
                 // P2 := P1 at the segment's first row (spec 5.3.2).
                 let mut p2: Vec<f32> =
                     h.order[f..].iter().map(|&k| if dec == Decoder::CarriesP2 { before_prev[k as usize] } else { pose[k as usize] }).collect();
@@ -393,7 +431,7 @@ impl Clip {
                             _ => unreachable!("predictor {predictor} in a valid clip"),
                         };
                         p2[j] = p1;
-                        let qf = pr.q[r * c + j] as f32;
+                        let qf = q[r * c + j] as f32;
                         pose[k] = if dec == Decoder::Fused { qf.mul_add(s, p) } else { p + qf * s };
                     }
                     frames.extend_from_slice(&pose);
@@ -443,4 +481,6 @@ pub(crate) enum Decoder {
     Reassociates,
     /// Keeps `P2` from the previous segment instead of `P2 = P1` at a segment's first row.
     CarriesP2,
+    /// Reads mode-3 streams with one of the mistakes of [`prefix::Reader`].
+    Prefix(prefix::Reader),
 }
