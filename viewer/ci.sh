@@ -7,8 +7,9 @@
 #   (SIBAP=/path/to/sibap to use a built binary; default: `cargo run`, the debug
 #   build `cargo test` has just made: the runner only starts node);
 # - the page in headless Chromium (installs chromium and playwright-core if missing).
-# - `sibap view` on a corpus clip (CMU 35_01 walk, SIB 1.1 predictive) in the same
-#   headless browser checks (needs ../shared/corpus; CI always has it).
+# - `sibap view` on a corpus clip (CMU 35_01 walk, SIB 1.1 predictive, and SIB 1.4
+#   mode 3) in the same headless browser checks (needs ../shared/corpus; CI always
+#   has it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sibap() {
@@ -24,7 +25,11 @@ if [ -f "$corpus/amc/35_01.amc" ]; then
     trap 'rm -rf "$tmp"' EXIT
     sibap encode "$corpus/amc/35_01.amc" --asf "$corpus/amc/35.asf" --predictive -o "$tmp/35_01.sib" >/dev/null
     sibap view "$corpus/amc/35_01.amc" "$tmp/35_01.sib" --asf "$corpus/amc/35.asf" -o "$tmp/35_01-view.html"
-    bash viewer/browser-test.sh "$tmp/35_01-view.html"
+    # The same clip in mode 3 (SIB 1.4 prefix codes): the page decodes it in the
+    # browser too (its code tables are built with BigInt).
+    sibap encode "$corpus/amc/35_01.amc" --asf "$corpus/amc/35.asf" --predictive --prefix-codes -o "$tmp/35_01-pfx.sib" >/dev/null
+    sibap view "$corpus/amc/35_01.amc" "$tmp/35_01-pfx.sib" --asf "$corpus/amc/35.asf" -o "$tmp/35_01-pfx-view.html"
+    bash viewer/browser-test.sh "$tmp/35_01-view.html" "$tmp/35_01-pfx-view.html"
 elif [ "${CI:-}" = true ]; then
     echo "viewer/ci.sh: CI=true but the corpus is missing at $corpus" >&2
     exit 1

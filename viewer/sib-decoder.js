@@ -1,4 +1,4 @@
-// SIB 1.3 decoder in plain JavaScript, written from spec/SIB.md (with the Rust
+// SIB 1.4 decoder in plain JavaScript, written from spec/SIB.md (with the Rust
 // reference, src/container/*.rs, as the tie-breaker). One file, no dependencies, so
 // that `sibap view` can inline it into a self-contained page and Node can run it
 // over the conformance suite (viewer/sib-decode-cli.js).
@@ -181,6 +181,139 @@
         bytes[i++] = cum[s] >> 8;
       }
     }
+    return crc32(bytes, 0, bytes.length);
+  }
+
+  // ---------------------------------------------------------------- mode 3 codes
+  // Spec 5.4.1: the 71 residual symbols of 5.3.4 plus the run symbols 71..74
+  // (2, 4, 8, 16 zeros). Codes are at most 15 bits long.
+  const PFX_SYMBOLS = 75;
+  const PFX_MAX_LEN = 15;
+
+  // Spec 5.4.2: the symbol weights of model `id`, exact. The products go up to
+  // 2^80 (D * P[r] * 2^25, Q * ONE), far past a Number's 2^53, so this is BigInt
+  // throughout; it runs once per model, so its speed does not matter.
+  function prefixWeights(id) {
+    const cum = models()[id - 1];
+    const f = (s) => BigInt(cum[s + 1] - cum[s]);
+    const ONE = 1n << 40n;
+    const f0 = f(0);
+    const D = 32768n - f0;
+    const w = new Array(PFX_SYMBOLS).fill(0n);
+    for (let s = 1; s <= 70; s++) w[s] = (f(s) * ONE) / D;
+    const P = [ONE];
+    for (let k = 0; k <= 15; k++) P.push((P[k] * f0) >> 15n);
+    const Q = P[16];
+    w[74] = (Q * ONE) / (ONE - Q);
+    for (let r = 0; r <= 15; r++) {
+      const v = (D * P[r] * (1n << 25n)) / (ONE - Q);
+      if (r & 8) w[73] += v;
+      if (r & 4) w[72] += v;
+      if (r & 2) w[71] += v;
+      if (r & 1) w[0] += v;
+    }
+    for (let s = 0; s < PFX_SYMBOLS; s++) if (w[s] < 1n) w[s] = 1n;
+    return w;
+  }
+
+  // Spec 5.4.3 steps 1-3: code lengths from the weights.
+  function prefixLengths(w) {
+    // Step 1, Huffman. Nodes are numbered leaves 0..74 (= symbol), then new nodes
+    // 75, 76, ... as they are made; that numbering is exactly the spec's order
+    // among equal weights, so "least" is least (weight, number). A linear scan
+    // over the live nodes is plenty for 75 leaves.
+    const weight = w.slice();
+    const parent = [];
+    const live = [];
+    for (let s = 0; s < PFX_SYMBOLS; s++) live.push(s);
+    const takeLeast = function () {
+      let best = 0;
+      for (let i = 1; i < live.length; i++) {
+        const a = live[i], b = live[best];
+        if (weight[a] < weight[b] || (weight[a] === weight[b] && a < b)) best = i;
+      }
+      return live.splice(best, 1)[0];
+    };
+    while (live.length > 1) {
+      const first = takeLeast();
+      const second = takeLeast();
+      const node = weight.length;
+      weight.push(weight[first] + weight[second]);
+      parent[first] = node;
+      parent[second] = node;
+      live.push(node);
+    }
+    const bits = [];
+    let maxDepth = 0;
+    for (let s = 0; s < PFX_SYMBOLS; s++) {
+      let d = 0;
+      for (let x = s; parent[x] !== undefined; x = parent[x]) d++;
+      bits[d] = (bits[d] || 0) + 1;
+      if (d > maxDepth) maxDepth = d;
+    }
+    for (let d = 0; d <= maxDepth; d++) bits[d] = bits[d] || 0;
+    // Step 2, the T.81 K.3 adjustment down to 15 bits.
+    for (let d = maxDepth; d > PFX_MAX_LEN; d--) {
+      while (bits[d] > 0) {
+        let j = d - 2;
+        while (bits[j] === 0) j--;
+        bits[d] -= 2;
+        bits[d - 1] += 1;
+        bits[j + 1] += 2;
+        bits[j] -= 1;
+      }
+    }
+    // Step 3: lengths go to the symbols by decreasing weight (ties: lower symbol
+    // first), not back to the leaves they came from.
+    const order = [];
+    for (let s = 0; s < PFX_SYMBOLS; s++) order.push(s);
+    order.sort((a, b) => (w[a] > w[b] ? -1 : w[a] < w[b] ? 1 : a - b));
+    const len = new Uint8Array(PFX_SYMBOLS);
+    let i = 0;
+    for (let l = 1; l <= PFX_MAX_LEN; l++) for (let k = 0; k < bits[l]; k++) len[order[i++]] = l;
+    if (i !== PFX_SYMBOLS) throw new Error('internal: code lengths do not cover the 75 symbols');
+    return len;
+  }
+
+  // Spec 5.4.3 step 4, as a decoding table: the next 15 stream bits (MSB first)
+  // index `sym`, which gives the one symbol whose code they start with; `len` gives
+  // its length. Built the first time a file uses the model, then kept (one 32 KiB
+  // table per model, like mode 2's slot tables).
+  const PREFIX_CODES = new Map();
+  function prefixCode(id) {
+    let code = PREFIX_CODES.get(id);
+    if (code) return code;
+    const len = prefixLengths(prefixWeights(id));
+    const count = new Array(PFX_MAX_LEN + 1).fill(0);
+    for (let s = 0; s < PFX_SYMBOLS; s++) count[len[s]]++;
+    const next = new Array(PFX_MAX_LEN + 1).fill(0);
+    let c = 0;
+    for (let l = 1; l <= PFX_MAX_LEN; l++) {
+      c = (c + count[l - 1]) << 1;
+      next[l] = c;
+    }
+    const sym = new Uint8Array(1 << PFX_MAX_LEN);
+    let filled = 0;
+    for (let s = 0; s < PFX_SYMBOLS; s++) {
+      const l = len[s];
+      const shift = PFX_MAX_LEN - l;
+      const from = next[l]++ << shift;
+      sym.fill(s, from, from + (1 << shift));
+      filled += 1 << shift;
+    }
+    // The spec promises a complete code (Kraft sum 1); a hole would silently decode
+    // as symbol 0, so make sure.
+    if (filled !== 1 << PFX_MAX_LEN) throw new Error('internal: prefix code of model ' + id + ' is not complete');
+    code = { len, sym };
+    PREFIX_CODES.set(id, code);
+    return code;
+  }
+
+  // The check value spec 5.4.3 publishes (0x18D458FA): CRC-32 of the 240 models'
+  // code lengths, 75 bytes each (symbols 0..74), model 1 first.
+  function prefixLengthsCrc() {
+    const bytes = new Uint8Array(240 * PFX_SYMBOLS);
+    for (let id = 1; id <= 240; id++) bytes.set(prefixCode(id).len, (id - 1) * PFX_SYMBOLS);
     return crc32(bytes, 0, bytes.length);
   }
 
@@ -501,6 +634,103 @@
     return { residuals: res, c };
   }
 
+  // Spec 5.4.4: the mode-3 stream is read MSB first. `peekBits` gives the k <= 25
+  // bits from bit `pos` of the stream at `at` as an unsigned number, with zeros past
+  // `end`: a caller compares pos + length with the stream's bit count before it
+  // uses them (a code read from the zeros is only accepted if it fits, and a prefix
+  // code that does not fit is exactly "a bit needed after the last byte").
+  function peekBits(b, at, end, pos, k) {
+    const i = at + Math.floor(pos / 8);
+    if (i + 3 < end) return (((b[i] << 24) | (b[i + 1] << 16) | (b[i + 2] << 8) | b[i + 3]) << (pos & 7)) >>> (32 - k);
+    const v = (((i < end ? b[i] : 0) << 24) | ((i + 1 < end ? b[i + 1] : 0) << 16) | ((i + 2 < end ? b[i + 2] : 0) << 8) | (i + 3 < end ? b[i + 3] : 0)) >>> 0;
+    return (v << (pos & 7)) >>> (32 - k);
+  }
+
+  // Spec 5.3.4: symbol s <= 70 (escapes with their raw value R) to residual q.
+  function residualOf(s, raw) {
+    if (s <= 30) return s & 1 ? -((s + 1) >> 1) : s >> 1;
+    const a = 2 ** (4 + ((s - 31) >> 1)) + raw;
+    return (s - 31) & 1 ? -a : a;
+  }
+
+  // Spec 5.4.5 steps 4-5, the checking pass over the whole mode-3 stream: the coded
+  // columns in increasing j, each read whole (column-major), then the padding and
+  // the bytes after it. It keeps no residual; it returns the bit position where each
+  // column starts (-1 for model 0), from which prefixRows decodes the rows again in
+  // row order with O(c) state (spec 5.4.4, informative, and 7.2).
+  function checkPrefixStream(b, at, end, columns, rows) {
+    const nbits = (end - at) * 8;
+    const starts = new Float64Array(columns.length).fill(-1);
+    let pos = 0;
+    for (let j = 0; j < columns.length; j++) {
+      if (columns[j].model === 0) continue;
+      starts[j] = pos;
+      const code = prefixCode(columns[j].model);
+      let t = 0;
+      while (t < rows) {
+        const s = code.sym[peekBits(b, at, end, pos, PFX_MAX_LEN)];
+        const l = code.len[s];
+        if (pos + l > nbits) fail('BAD_STREAM', end, 'prefix-coded stream ends inside a code (predicted column ' + j + ', row ' + t + ')');
+        if (s <= 70) {
+          const E = s >= 31 ? 4 + ((s - 31) >> 1) : 0;
+          if (pos + l + E > nbits) fail('BAD_STREAM', end, 'prefix-coded stream ends inside the raw bits of an escape (predicted column ' + j + ', row ' + t + ')');
+          pos += l + E;
+          t += 1;
+        } else {
+          const n = 1 << (s - 70);
+          // [R-PFX-2]: at the byte holding the first bit of the run's code.
+          if (t + n > rows) fail('BAD_STREAM', at + Math.floor(pos / 8), 'a run of ' + n + ' zeros at row ' + t + ' of predicted column ' + j + ' runs past the last row (' + rows + ' rows)');
+          pos += l;
+          t += n;
+        }
+      }
+    }
+    // [R-PFX-4]: zero padding bits in the last byte, then no byte after it.
+    const last = Math.floor(pos / 8);
+    if (pos & 7 && (b[at + last] & (0xff >> (pos & 7))) !== 0) fail('BAD_STREAM', at + last, 'padding bits after the last code are not zero');
+    const used = Math.ceil(pos / 8);
+    if (at + used < end) fail('BAD_STREAM', at + used, (end - at - used) + ' bytes of prefix-coded stream left after the last column');
+    return starts;
+  }
+
+  // The second pass over a checked mode-3 stream: row by row, one bit position and
+  // one pending run of zeros per column. `next()` returns row t's residuals (in a
+  // buffer it reuses), for t = 0, 1, ... in turn. No check is repeated: the first
+  // pass read these very bits.
+  function prefixRows(b, at, end, columns, starts) {
+    const c = columns.length;
+    const pos = Float64Array.from(starts);
+    const pending = new Int32Array(c);
+    const codes = columns.map((col) => (col.model === 0 ? null : prefixCode(col.model)));
+    const q = new Int32Array(c);
+    return function next() {
+      for (let j = 0; j < c; j++) {
+        const code = codes[j];
+        if (code === null) continue; // model 0: q stays 0
+        if (pending[j] > 0) {
+          pending[j]--;
+          q[j] = 0;
+          continue;
+        }
+        const s = code.sym[peekBits(b, at, end, pos[j], PFX_MAX_LEN)];
+        pos[j] += code.len[s];
+        if (s <= 70) {
+          let raw = 0;
+          if (s >= 31) {
+            const E = 4 + ((s - 31) >> 1);
+            raw = peekBits(b, at, end, pos[j], E);
+            pos[j] += E;
+          }
+          q[j] = residualOf(s, raw);
+        } else {
+          pending[j] = (1 << (s - 70)) - 1; // this row is the run's first zero
+          q[j] = 0;
+        }
+      }
+      return q;
+    };
+  }
+
   // Validate one SEGM payload in the spec's order (section 5, "Order of the SEGM
   // checks"; decoder.rs plan_segment), then reconstruct its rows into state.out.
   function segment(st, b, dv, chunkAt, base, len) {
@@ -517,10 +747,10 @@
     }
     const wantRows = Math.min(nd, n - firstFrame);
     if (rows !== wantRows) fail('BAD_ROW_COUNT', base + 4, 'row_count is ' + rows + ', expected ' + wantRows);
-    if (mode > 2) fail('UNKNOWN_CODING_MODE', base + 6, 'coding mode ' + mode + ' is not defined in SIB 1.3 (0 dense, 1 sparse, 2 predictive)');
+    if (mode > 3) fail('UNKNOWN_CODING_MODE', base + 6, 'coding mode ' + mode + ' is not defined in SIB 1.4 (0 dense, 1 sparse, 2 predictive, 3 predictive with prefix codes)');
     if ((flags & ~1) !== 0) fail('BAD_FIELD', base + 7, 'segment flags set reserved bits');
     if (L > 2 ** h.index_bits) fail('BAD_TABLE_LEN', base + 8, 'table_len ' + L + ' exceeds 2^' + h.index_bits);
-    if (mode === 2 && L !== 0) fail('BAD_TABLE_LEN', base + 8, 'a predictive segment has no table; table_len is ' + L + ', must be 0');
+    if (mode >= 2 && L !== 0) fail('BAD_TABLE_LEN', base + 8, 'a predictive segment has no table; table_len is ' + L + ', must be 0');
     const anchored = (flags & 1) === 1;
     const a4m = anchored ? 4 * m : 0;
     const c = m - F;
@@ -549,8 +779,11 @@
     const end = base + len;
     const cols = h.column_order;
 
-    // Validation of the rows, before any frame of the segment is output.
-    let columns = null, floatsAt = 0, residuals = null;
+    // Validation of the rows, before any frame of the segment is output. Modes 2
+    // and 3 share everything but the stream (spec 5.4): mode 2 keeps the decoded
+    // residuals (`residuals`, rows x c), mode 3 only where each column's bits start
+    // (`prefixStarts`) and decodes them again while reconstructing.
+    let columns = null, floatsAt = 0, residuals = null, prefixStarts = null, streamAt = 0;
     if (mode === 0) {
       const rowLen = 4 * F + w * c;
       for (let r = 0; r < rows; r++) {
@@ -589,12 +822,19 @@
       }
       floatsAt = dataAt + 3 * c;
       checkFinite(dv, floatsAt, rows * F, 'float column');
-      const streamAt = floatsAt + 4 * rows * F;
+      streamAt = floatsAt + 4 * rows * F;
       const S = end - streamAt;
       const hasStream = columns.some((col) => col.model !== 0);
-      const ok = hasStream ? S >= 16 && (S - 16) % 2 === 0 : S === 0;
-      if (!ok) fail('BAD_LENGTH', base, 'predictive stream is ' + S + ' bytes; it must be empty without models, else 16 plus an even count');
-      residuals = decodeResiduals(b, streamAt, end, columns, rows).residuals;
+      if (mode === 2) {
+        const ok = hasStream ? S >= 16 && (S - 16) % 2 === 0 : S === 0;
+        if (!ok) fail('BAD_LENGTH', base, 'predictive stream is ' + S + ' bytes; it must be empty without models, else 16 plus an even count');
+        residuals = decodeResiduals(b, streamAt, end, columns, rows).residuals;
+      } else {
+        // [R-PFX-1]
+        const ok = hasStream ? S >= 1 : S === 0;
+        if (!ok) fail('BAD_LENGTH', base, 'prefix-coded stream is ' + S + ' bytes; it must be empty without models, else at least 1');
+        if (hasStream) prefixStarts = checkPrefixStream(b, streamAt, end, columns, rows);
+      }
     }
 
     // Reconstruction (section 7.1). The pose is a Float32Array, so every store rounds
@@ -646,13 +886,18 @@
       const prev = new Float32Array(c);
       for (let j = 0; j < c; j++) prev[j] = pose[cols[F + j]];
       const fr = Math.fround;
+      // Row r's residuals, c of them: a view into mode 2's residuals, the next row
+      // of a mode-3 stream, or zeros when no column has a model.
+      const zeros = new Int32Array(c);
+      const nextPrefixRow = prefixStarts ? prefixRows(b, streamAt, end, columns, prefixStarts) : null;
       for (let r = 0; r < rows; r++) {
+        const rowQ = residuals ? residuals.subarray(r * c, r * c + c) : nextPrefixRow ? nextPrefixRow() : zeros;
         const fa = floatsAt + 4 * r * F;
         for (let j = 0; j < F; j++) pose[cols[j]] = pose[cols[j]] + dv.getFloat32(fa + 4 * j, true);
         for (let j = 0; j < c; j++) {
           const col = columns[j];
           const k = cols[F + j];
-          const qs = residuals ? fr(residuals[r * c + j] * col.step) : 0;
+          const qs = fr(rowQ[j] * col.step);
           const p1 = pose[k];
           let pred;
           if (col.predictor === 0) pred = p1;
@@ -897,6 +1142,8 @@
     DEFAULT_LIMITS,
     crc32,
     modelsCrc,
+    prefixLengthsCrc,
+    prefixCodeLengths: (id) => Uint8Array.from(prefixCode(id).len),
     stepOfCode: (k) => STEPS[k & 255],
     kinematics,
     dofNames,
