@@ -7,8 +7,14 @@
 //! error code and offset (spec 9), plus a one-line description of how it was built.
 //! Cases come from
 //!
-//! - valid models of every coding mode (dense, sparse, predictive), with and without
-//!   `skel`, anchors and ancillary chunks ([`crate::synth::arbitrary_file`]);
+//! - valid models of every coding mode (dense, sparse, predictive in mode 2 and in
+//!   mode 3), with and without `skel`, anchors and ancillary chunks
+//!   ([`crate::synth::arbitrary_file`]);
+//! - predictive files (mostly mode 3: runs of zeros, escapes, model-0 columns) whose
+//!   stream is damaged by the letter of spec 5.3.5 and 5.4.4 ([`stream_fault`]): cut
+//!   short (also inside an escape's raw bits), a padding bit set, bytes after the
+//!   stream, a run past the column's last row, a stream of the wrong length, a bit
+//!   flipped;
 //! - seed files: [`crate::golden_files`] and any files you add (the CLI adds the
 //!   conformance vectors);
 //! - limit edges of spec 8 and 4: `M`, `n`, `4·n·M`, chunk `length` and `skel` `J`
@@ -77,9 +83,11 @@
 use arbitrary::{Result, Unstructured};
 
 use sibap::conformance::{f32_bytes, reference_outcome, Outcome};
+use sibap::predictive::{has_stream, symbol_of, ColumnCoding, ResidualCoder, STREAM_HEAD};
+use sibap::prefix::PrefixCode;
 use sibap::{DecoderOptions, ErrorCode, Limits, SegmentBody, SibFile};
 
-use crate::synth::arbitrary_file;
+use crate::synth::{arbitrary_file, arbitrary_predictive_file};
 use crate::{fix_crcs, noise};
 
 /// The 8-byte SIB signature (spec 3.1).
@@ -325,10 +333,297 @@ fn base_file(u: &mut Unstructured<'_>, seeds: &[Vec<u8>]) -> Result<(Vec<u8>, St
         let i = u.choose_index(seeds.len())?;
         return Ok((seeds[i].clone(), format!("seed {i}"), true));
     }
+    // Predictive streams, a tenth of the cases (taken from the synthesized share, which
+    // keeps its quarter of mode-2 segments; the fault cases add mode-2 streams too).
+    if pick < 45 {
+        return predictive_stream_case(u);
+    }
     let model = arbitrary_file(u)?;
     let bytes = model.write().expect("synth models are valid");
     let features = crate::features(&model);
     Ok((bytes, format!("synth ({})", features.join(", ")), true))
+}
+
+/// A predictive file, two in three mostly mode 3: valid (a quarter of them, then
+/// mutated like any base file) or with one stream damaged ([`stream_fault`]; not
+/// mutated further, so the fault is what the decoder meets).
+fn predictive_stream_case(u: &mut Unstructured<'_>) -> Result<(Vec<u8>, String, bool)> {
+    let coder = if u.ratio(2, 3)? { ResidualCoder::Prefix } else { ResidualCoder::Rans };
+    let model = arbitrary_predictive_file(u, coder)?;
+    let bytes = model.write().expect("synth models are valid");
+    let origin = format!("predictive {coder:?} ({})", crate::features(&model).join(", "));
+    if u.ratio(1, 4)? {
+        return Ok((bytes, origin, true));
+    }
+    Ok(match stream_fault(u, &model, &bytes)? {
+        Some(fault) => (fault.bytes, format!("{origin} + {}", fault.what), false),
+        None => (bytes, origin, true),
+    })
+}
+
+// ---------------------------------------------------------------------------------
+// Predictive streams: faults by the letter of spec 5.3.5 and 5.4.4
+
+/// How [`stream_fault`] damaged a predictive segment's stream.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum StreamFaultKind {
+    /// Cut to fewer bytes (mode 3: a bit is needed after the last byte, [R-PFX-3]; or
+    /// nothing is left, [R-PFX-1]).
+    Truncated,
+    /// Mode 3: cut inside an escape's raw bits ([R-PFX-3]).
+    RawBitsCut,
+    /// Mode 3: a padding bit after the last item set ([R-PFX-4]).
+    PaddingBit,
+    /// Bytes after the stream (mode 3: [R-PFX-4]).
+    TrailingBytes,
+    /// Mode 3: a run symbol that passes its column's last row ([R-PFX-2]).
+    RunPastLastRow,
+    /// A stream length the columns rule out: none although a column has a model, some
+    /// although none has, or (mode 2) not 16 plus an even count.
+    WrongLength,
+    /// One bit of the stream flipped: any outcome, the reference says which.
+    BitFlip,
+}
+
+/// A valid file with one predictive segment's stream damaged.
+#[derive(Clone, Debug)]
+pub struct StreamFault {
+    pub bytes: Vec<u8>,
+    /// The damaged segment (index in the model).
+    pub segment: usize,
+    pub kind: StreamFaultKind,
+    /// The error spec 5.4.4 / 5.3.5 prescribe (code, absolute offset), when the fault
+    /// decides it; `None` when it depends on how the damaged bits decode.
+    pub expected: Option<(ErrorCode, u64)>,
+    /// E.g. `segment 2 Prefix stream: padding bit 3 set`.
+    pub what: String,
+}
+
+/// Bits, most significant first, as a mode-3 stream holds them.
+#[derive(Default)]
+struct Bits {
+    out: Vec<u8>,
+    len: usize,
+}
+
+impl Bits {
+    fn put(&mut self, value: u32, bits: u32) {
+        for k in (0..bits).rev() {
+            if self.len % 8 == 0 {
+                self.out.push(0);
+            }
+            if (value >> k) & 1 == 1 {
+                *self.out.last_mut().expect("a byte was pushed") |= 0x80 >> (self.len % 8);
+            }
+            self.len += 1;
+        }
+    }
+
+    fn symbol(&mut self, code: &PrefixCode, s: usize) {
+        self.put(code.code(s), code.length(s));
+    }
+}
+
+/// A mode-3 stream written here, independently of `sibap::prefix`'s writer (the two
+/// must give the same bytes): where the escapes' raw bits end, and, for a run past
+/// the last row, where its code starts.
+struct PrefixLayout {
+    bits: Bits,
+    /// For each escape, the bit after its last raw bit.
+    escape_ends: Vec<usize>,
+    /// The bit where the injected run's code starts.
+    bad_run_at: Option<usize>,
+}
+
+/// `rows` residuals 0 of a column, longest first: runs of 16, then the binary digits
+/// of the rest (the parse spec 5.4.2's weights assume, and the reference writer's).
+fn put_zeros(w: &mut Bits, code: &PrefixCode, zeros: usize) {
+    for _ in 0..zeros / 16 {
+        w.symbol(code, 74);
+    }
+    for (digit, s) in [(8, 73), (4, 72), (2, 71), (1, 0)] {
+        if (zeros % 16) & digit != 0 {
+            w.symbol(code, s);
+        }
+    }
+}
+
+/// The mode-3 stream of `residuals` (row by row, `columns.len()` per row). With
+/// `bad_run = Some((j, t0, n))`, predicted column `j` stops after row `t0 - 1` and
+/// holds a run of `n` zeros from row `t0` instead, where `t0 + n` passes the last
+/// row; the other columns are coded in full.
+fn prefix_layout(columns: &[ColumnCoding], rows: usize, residuals: &[i32], bad_run: Option<(usize, usize, usize)>) -> PrefixLayout {
+    let c = columns.len();
+    let mut l = PrefixLayout { bits: Bits::default(), escape_ends: Vec::new(), bad_run_at: None };
+    for (j, col) in columns.iter().enumerate().filter(|(_, c)| c.model != 0) {
+        let code = PrefixCode::new(col.model);
+        let last = match bad_run {
+            Some((bj, t0, _)) if bj == j => t0,
+            _ => rows,
+        };
+        let mut zeros = 0;
+        for t in 0..last {
+            let q = residuals[t * c + j];
+            if q == 0 {
+                zeros += 1;
+                continue;
+            }
+            put_zeros(&mut l.bits, &code, zeros);
+            zeros = 0;
+            let (s, raw_bits, raw) = symbol_of(q);
+            l.bits.symbol(&code, s);
+            if raw_bits > 0 {
+                l.bits.put(raw, raw_bits);
+                l.escape_ends.push(l.bits.len);
+            }
+        }
+        put_zeros(&mut l.bits, &code, zeros);
+        if let Some((bj, _, n)) = bad_run {
+            if bj == j {
+                l.bad_run_at = Some(l.bits.len);
+                // Symbols 71..=74 stand for 2, 4, 8, 16 zeros.
+                l.bits.symbol(&code, 70 + n.trailing_zeros() as usize);
+            }
+        }
+    }
+    l
+}
+
+/// Damage the stream of one predictive segment of `model`, whose canonical bytes are
+/// `bytes`, and re-frame its chunk (length and CRC right, so the damage reaches the
+/// stream checks). `None` when the model has no predictive segment (or its bytes are
+/// not laid out as this function expects). Mode 3 (spec 5.4.4): cut short anywhere
+/// or inside an escape's raw bits ([R-PFX-3]: `BAD_STREAM` at the payload's end),
+/// emptied ([R-PFX-1]: `BAD_LENGTH` at the payload), a padding bit set or bytes
+/// appended ([R-PFX-4]: `BAD_STREAM` at that byte), a column's last item replaced by
+/// a run past its last row ([R-PFX-2]: `BAD_STREAM` at the byte holding the run code's
+/// first bit), a bit flipped. Mode 2: cut or extended (by an even count, or to a
+/// length the spec rules out), emptied, a bit flipped.
+pub fn stream_fault(u: &mut Unstructured<'_>, model: &SibFile, bytes: &[u8]) -> Result<Option<StreamFault>> {
+    let h = &model.header;
+    let segm: Vec<Span> = chunk_spans(bytes).into_iter().filter(|s| &bytes[s.start + 4..s.start + 8] == b"SEGM").collect();
+    let predictive: Vec<usize> = (0..model.segments.len()).filter(|&i| matches!(model.segments[i].body, SegmentBody::Predictive { .. })).collect();
+    if segm.len() != model.segments.len() || predictive.is_empty() {
+        return Ok(None);
+    }
+    // Mostly a segment with a stream: a segment without one has only the length fault.
+    let with_stream: Vec<usize> =
+        predictive.iter().copied().filter(|&i| matches!(&model.segments[i].body, SegmentBody::Predictive { columns, .. } if has_stream(columns))).collect();
+    let pool = if !with_stream.is_empty() && !u.ratio(1, 8)? { &with_stream } else { &predictive };
+    let i = pool[u.choose_index(pool.len())?];
+    let seg = &model.segments[i];
+    let SegmentBody::Predictive { columns, residuals, coder, .. } = &seg.body else { return Ok(None) };
+    let (m, f, rows) = (h.coded_dofs(), h.fdf as usize, seg.rows as usize);
+    let span = segm[i];
+    let (p0, p1) = span.payload();
+    // Spec 5.3 / 5.4: o_S = 12 + 4m·a + 3c + 4rF (a predictive segment has no table).
+    let stream_at = p0 + 12 + 4 * m * seg.anchor.is_some() as usize + 4 * seg.table.len() + 3 * columns.len() + 4 * rows * f;
+    if stream_at > p1 {
+        return Ok(None);
+    }
+    let stream = &bytes[stream_at..p1];
+    let payload_at = p0 as u64;
+    let at = stream_at as u64;
+    // The stream's new bytes, what was done, and the error the spec prescribes.
+    let (new, kind, what, expected): (Vec<u8>, StreamFaultKind, String, Option<(ErrorCode, u64)>) = match (coder, has_stream(columns)) {
+        (_, false) => {
+            let n = u.int_in_range(1usize..=4)?;
+            let extra = u.bytes(n)?.to_vec();
+            (extra, StreamFaultKind::WrongLength, format!("{n} stream bytes although every model is 0"), Some((ErrorCode::BadLength, payload_at)))
+        }
+        (ResidualCoder::Prefix, true) => {
+            let full = prefix_layout(columns, rows, residuals, None);
+            if full.bits.out != stream {
+                // Not the layout this function knows: say nothing rather than mispredict.
+                return Ok(None);
+            }
+            let (bits, used) = (full.bits.len, full.bits.out.len());
+            // A cut to `k` bytes: nothing left is a length fault, else a bit is missing.
+            let cut = |k: usize| if k == 0 { (ErrorCode::BadLength, payload_at) } else { (ErrorCode::BadStream, at + k as u64) };
+            let mut choice = u.int_in_range(0u8..=6)?;
+            if choice == 1 && full.escape_ends.is_empty() {
+                choice = 0;
+            }
+            if choice == 2 && bits % 8 == 0 {
+                choice = 3;
+            }
+            match choice {
+                0 => {
+                    let k = u.int_in_range(0..=used - 1)?;
+                    (stream[..k].to_vec(), StreamFaultKind::Truncated, format!("cut to {k} of {used} bytes"), Some(cut(k)))
+                }
+                1 => {
+                    // Without the byte that holds the escape's last raw bit.
+                    let end = full.escape_ends[u.choose_index(full.escape_ends.len())?];
+                    let k = (end - 1) / 8;
+                    (stream[..k].to_vec(), StreamFaultKind::RawBitsCut, format!("cut to {k} of {used} bytes, inside an escape's raw bits"), Some(cut(k)))
+                }
+                2 => {
+                    let pad = 8 - bits % 8;
+                    let b = u.int_in_range(0..=pad - 1)?;
+                    let mut s = stream.to_vec();
+                    s[used - 1] |= 1 << b;
+                    (s, StreamFaultKind::PaddingBit, format!("padding bit {b} of the last byte set"), Some((ErrorCode::BadStream, at + (bits / 8) as u64)))
+                }
+                3 => {
+                    let n = u.int_in_range(1usize..=4)?;
+                    let s = [stream, u.bytes(n)?].concat();
+                    (s, StreamFaultKind::TrailingBytes, format!("{n} bytes after the stream"), Some((ErrorCode::BadStream, at + used as u64)))
+                }
+                4 => {
+                    // A column's items from row t0 on replaced by a run past the last
+                    // row: r - t0 < 16, so some run of 2, 4, 8 or 16 is too long.
+                    let coded: Vec<usize> = (0..columns.len()).filter(|&j| columns[j].model != 0).collect();
+                    let j = coded[u.choose_index(coded.len())?];
+                    let t0 = u.int_in_range(rows.saturating_sub(15)..=rows - 1)?;
+                    let long: Vec<usize> = [2usize, 4, 8, 16].into_iter().filter(|&n| t0 + n > rows).collect();
+                    let n = long[u.choose_index(long.len())?];
+                    let l = prefix_layout(columns, rows, residuals, Some((j, t0, n)));
+                    let run_at = l.bad_run_at.expect("the run was written");
+                    (
+                        l.bits.out,
+                        StreamFaultKind::RunPastLastRow,
+                        format!("predicted column {j}: a run of {n} zeros at row {t0} of {rows}"),
+                        Some((ErrorCode::BadStream, at + (run_at / 8) as u64)),
+                    )
+                }
+                5 => (Vec::new(), StreamFaultKind::WrongLength, "no stream".into(), Some((ErrorCode::BadLength, payload_at))),
+                _ => {
+                    let b = u.int_in_range(0..=bits - 1)?;
+                    let mut s = stream.to_vec();
+                    s[b / 8] ^= 0x80 >> (b % 8);
+                    (s, StreamFaultKind::BitFlip, format!("bit {b} of {bits} flipped"), None)
+                }
+            }
+        }
+        (ResidualCoder::Rans, true) => {
+            // Mode 2's length rule: 16 (the four states) plus an even count.
+            let length_ok = |len: usize| len >= STREAM_HEAD && (len - STREAM_HEAD) % 2 == 0;
+            let judged = |len: usize| if length_ok(len) { None } else { Some((ErrorCode::BadLength, payload_at)) };
+            match u.int_in_range(0u8..=3)? {
+                0 => {
+                    let k = u.int_in_range(0..=stream.len().saturating_sub(1))?;
+                    (stream[..k].to_vec(), StreamFaultKind::Truncated, format!("cut to {k} of {} bytes", stream.len()), judged(k))
+                }
+                1 => {
+                    let n = u.int_in_range(1usize..=6)?;
+                    let s = [stream, u.bytes(n)?].concat();
+                    let len = s.len();
+                    (s, StreamFaultKind::TrailingBytes, format!("{n} bytes after the stream"), judged(len))
+                }
+                2 => (Vec::new(), StreamFaultKind::WrongLength, "no stream".into(), Some((ErrorCode::BadLength, payload_at))),
+                _ => {
+                    let b = u.int_in_range(0..=8 * stream.len() - 1)?;
+                    let mut s = stream.to_vec();
+                    s[b / 8] ^= 1 << (b % 8);
+                    (s, StreamFaultKind::BitFlip, format!("bit {b} flipped"), None)
+                }
+            }
+        }
+    };
+    let payload = [&bytes[p0..stream_at], &new[..]].concat();
+    let out = [&bytes[..span.start], &crate::chunk(b"SEGM", &payload)[..], &bytes[span.end..]].concat();
+    Ok(Some(StreamFault { bytes: out, segment: i, kind, expected, what: format!("segment {i} {coder:?} stream: {what}") }))
 }
 
 // ---------------------------------------------------------------------------------
@@ -971,9 +1266,13 @@ fn fewer_rows(model: &SibFile, rows: u16) -> SibFile {
             }
             SegmentBody::Sparse { masks: masks[..r * ml].to_vec(), floats: floats[..nf].to_vec(), indices: indices[..ni].to_vec() }
         }
-        SegmentBody::Predictive { columns, floats, residuals } => {
-            SegmentBody::Predictive { columns: columns.clone(), floats: floats[..r * f].to_vec(), residuals: residuals[..r * columns.len()].to_vec() }
-        }
+        // The same coder: a smaller mode-3 file stays mode 3.
+        SegmentBody::Predictive { columns, floats, residuals, coder } => SegmentBody::Predictive {
+            columns: columns.clone(),
+            floats: floats[..r * f].to_vec(),
+            residuals: residuals[..r * columns.len()].to_vec(),
+            coder: *coder,
+        },
     };
     seg.rows = rows;
     c.header.frame_count = seg.first_frame + rows as u32;

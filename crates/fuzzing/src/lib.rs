@@ -12,12 +12,13 @@
 //! | [`decode`] | no panic on any bytes; an accepted file has `n * M` finite values within the limits; `decode_into`, `read_header`, the streaming decoder, recovery mode and the validator agree with it; each keeps to its peak-heap bound ([`MemoryBound`], spec 7.2); with the `simd` feature, SIMD and scalar decodes agree |
 //! | [`stream_split`] | feeding the bytes in any pieces gives the same events and the same result (frames or error code and offset) as one whole buffer |
 //! | [`differential`] | the nom decoder and the binrw model give the same header, skeleton and frames bit for bit, or the same error code and offset |
-//! | [`structured`] | every synthesized valid model (dense, sparse and predictive segments; hostile mode-2 shapes and deep skeletons behind a first byte >= [`HOSTILE_STRUCTURED`]) round-trips exactly; mutated ones never panic and the readers agree |
+//! | [`structured`] | every synthesized valid model (dense, sparse and predictive segments, mode 2 and mode 3; hostile mode-2 shapes and deep skeletons behind a first byte >= [`HOSTILE_STRUCTURED`], hostile mode-3 shapes behind `0xD0..=0xD7`, [`HOSTILE_PREFIX_STRUCTURED`]) round-trips exactly; mutated ones (stream faults of spec 5.4.4 among them, [`gen::stream_fault`]) never panic, the readers agree, and a stream fault alone gets the spec's error |
 //! | [`encode`] | arbitrary small motions (deep chains past the joint limit behind a first byte >= [`DEEP_ENCODE`]) encode without panic into valid, self-consistent files that keep the goal's promise, within the encoder's own memory estimate |
 //! | [`motion_text`] | arbitrary text into the ASF/AMC, BVH and BAP readers: no panic, well-formed motions, exact write/read round trips |
 //!
 //! Also here, for the seed generator and `tests/robustness.rs`: [`golden_files`]
-//! (small valid files covering every feature of the format), [`fix_crcs`],
+//! (small valid files covering every feature of the format), [`hostile_files`] and
+//! [`prefix_seed_files`] (the mode-3 seeds), [`fix_crcs`],
 //! [`chunk`], and the comparable reader results [`via_decoder`], [`via_model`],
 //! [`via_stream`].
 
@@ -116,23 +117,42 @@ pub fn noise(seed: u64, len: usize) -> Vec<u8> {
         .collect()
 }
 
-/// The features of a model that [`golden_files`] covers.
+/// The features of a model that [`golden_files`] covers. The `predictive-*` ones are
+/// mode 2's (rANS) and the `prefix-*` ones mode 3's, so that neither mode's coverage
+/// is taken for the other's.
 pub fn features(f: &SibFile) -> Vec<&'static str> {
     use sibap::format::{CodingMode, Profile};
+    use sibap::predictive::{ColumnCoding, ResidualCoder};
     let h = &f.header;
-    let bodies: Vec<(&[sibap::predictive::ColumnCoding], &[i32])> = f
+    let bodies: Vec<(ResidualCoder, &[ColumnCoding], &[i32])> = f
         .segments
         .iter()
         .filter_map(|s| match &s.body {
-            sibap::SegmentBody::Predictive { columns, residuals, .. } => Some((&columns[..], &residuals[..])),
+            sibap::SegmentBody::Predictive { columns, residuals, coder, .. } => Some((*coder, &columns[..], &residuals[..])),
             _ => None,
         })
         .collect();
-    let long_escape = bodies.iter().any(|(_, q)| q.iter().any(|q| q.unsigned_abs() >= 1 << 16));
-    let model_zero = bodies.iter().any(|(c, _)| c.iter().any(|c| c.model == 0));
-    let checks: [(bool, &'static str); 20] = [
-        (f.segments.iter().any(|s| s.mode() == CodingMode::Dense), "dense"),
-        (f.segments.iter().any(|s| s.mode() == CodingMode::Sparse), "sparse"),
+    let of = |coder: ResidualCoder| bodies.iter().filter(move |b| b.0 == coder);
+    let long_escape = |coder| of(coder).any(|(_, _, q)| q.iter().any(|q| q.unsigned_abs() >= 1 << 16));
+    let model_zero = |coder| of(coder).any(|(_, c, _)| c.iter().any(|c| c.model == 0));
+    // Mode 3: an escape (a code and raw bits), and a coded column with a run of at
+    // least 16 zeros (the run-of-16 symbol).
+    // (A model-0 column's residuals are all 0.)
+    let escape = of(ResidualCoder::Prefix).any(|(_, _, q)| q.iter().any(|q| q.unsigned_abs() > 15));
+    let run_16 = of(ResidualCoder::Prefix).any(|(_, c, q)| {
+        (0..c.len()).filter(|&j| c[j].model != 0).any(|j| {
+            let mut run = 0;
+            q.iter().skip(j).step_by(c.len()).any(|&q| {
+                run = if q == 0 { run + 1 } else { 0 };
+                run >= 16
+            })
+        })
+    });
+    let mode = |m: CodingMode| f.segments.iter().any(|s| s.mode() == m);
+    let anchored = |m: CodingMode| f.segments.iter().any(|s| s.mode() == m && s.anchor.is_some());
+    let checks: [(bool, &'static str); 26] = [
+        (mode(CodingMode::Dense), "dense"),
+        (mode(CodingMode::Sparse), "sparse"),
         (f.segments.iter().any(|s| s.anchor.is_some()), "anchor"),
         (f.segments.is_empty(), "single-frame"),
         (f.skeleton.is_some(), "skel"),
@@ -147,10 +167,16 @@ pub fn features(f: &SibFile) -> Vec<&'static str> {
         (h.version_minor != 0, "minor-version"),
         (f.segments.iter().any(|s| s.table.is_empty()), "empty-table"),
         (f.segments.len() > 3, "many-segments"),
-        (f.segments.iter().any(|s| s.mode() == CodingMode::Predictive), "predictive"),
-        (f.segments.iter().any(|s| s.mode() == CodingMode::Predictive && s.anchor.is_some()), "predictive-anchor"),
-        (long_escape, "predictive-long-escape"),
-        (model_zero, "predictive-model-0"),
+        (mode(CodingMode::Predictive), "predictive"),
+        (anchored(CodingMode::Predictive), "predictive-anchor"),
+        (long_escape(ResidualCoder::Rans), "predictive-long-escape"),
+        (model_zero(ResidualCoder::Rans), "predictive-model-0"),
+        (mode(CodingMode::PredictivePrefix), "prefix"),
+        (anchored(CodingMode::PredictivePrefix), "prefix-anchor"),
+        (escape, "prefix-escape"),
+        (long_escape(ResidualCoder::Prefix), "prefix-long-escape"),
+        (model_zero(ResidualCoder::Prefix), "prefix-model-0"),
+        (run_16, "prefix-run-16"),
     ];
     checks.iter().filter(|c| c.0).map(|c| c.1).collect()
 }
@@ -176,6 +202,58 @@ pub fn golden_files() -> Vec<Vec<u8>> {
             out.push(bytes);
         }
     }
+    out
+}
+
+/// The mode-3 (SIB 1.4) seeds of the file targets, by name, each at most 64 KiB:
+/// the [`golden_files`] that hold a mode-3 segment (`prefix-synth-NN`, `NN` its index
+/// there); one small file per mode-3 stream fault of [`gen::stream_fault`]
+/// (`prefix-fault-<kind>`: cut short, cut inside an escape's raw bits, a padding bit
+/// set, a trailing byte, a run past the last row, no stream, a bit flipped), each
+/// rejected as its name says; and [`prefix_hostile_files`]. Deterministic: the seed
+/// writer (`crates/fuzzing/tests/seeds.rs`) writes them into `fuzz/seeds/`.
+pub fn prefix_seed_files() -> Vec<(String, Vec<u8>)> {
+    use gen::StreamFaultKind as K;
+    use sibap::format::CodingMode;
+    let mut out: Vec<(String, Vec<u8>)> = golden_files()
+        .into_iter()
+        .enumerate()
+        .filter(|(_, b)| SibFile::read(b, &Limits::default()).is_ok_and(|f| f.segments.iter().any(|s| s.mode() == CodingMode::PredictivePrefix)))
+        .map(|(i, b)| (format!("prefix-synth-{i:02}"), b))
+        .collect();
+    let kinds = [
+        (K::Truncated, "truncated"),
+        (K::RawBitsCut, "raw-bits-cut"),
+        (K::PaddingBit, "padding-bit"),
+        (K::TrailingBytes, "trailing-bytes"),
+        (K::RunPastLastRow, "run-past-last-row"),
+        (K::WrongLength, "no-stream"),
+        (K::BitFlip, "bit-flip"),
+    ];
+    let mut found: Vec<Option<Vec<u8>>> = vec![None; kinds.len()];
+    for seed in 0..20_000u64 {
+        if found.iter().all(Option::is_some) {
+            break;
+        }
+        let data = noise(0x5EED_3000 + seed, 2048);
+        let mut u = Unstructured::new(&data);
+        let Ok(model) = synth::arbitrary_predictive_file(&mut u, sibap::predictive::ResidualCoder::Prefix) else { continue };
+        let Ok(bytes) = model.write() else { continue };
+        let Ok(Some(fault)) = gen::stream_fault(&mut u, &model, &bytes) else { continue };
+        let mode3 = model.segments[fault.segment].mode() == CodingMode::PredictivePrefix;
+        // Small files whose fault is a real one (a truncation that empties the stream
+        // is the no-stream seed's job; a bit flip that still decodes teaches nothing).
+        let empty_cut = fault.kind == K::Truncated && fault.expected.is_some_and(|(c, _)| c == ErrorCode::BadLength);
+        let k = kinds.iter().position(|(k, _)| *k == fault.kind).expect("every kind is listed");
+        if !mode3 || empty_cut || fault.bytes.len() > 2000 || found[k].is_some() || sibap::decode(&fault.bytes, DecoderOptions::default()).is_ok() {
+            continue;
+        }
+        found[k] = Some(fault.bytes);
+    }
+    for ((_, name), bytes) in kinds.iter().zip(found) {
+        out.push((format!("prefix-fault-{name}"), bytes.unwrap_or_else(|| panic!("no small file with a mode-3 stream fault {name}"))));
+    }
+    out.extend(prefix_hostile_files());
     out
 }
 
@@ -690,6 +768,12 @@ fn mutate(u: &mut Unstructured<'_>, bytes: &mut Vec<u8>) -> arbitrary::Result<()
 /// The first byte from which a `structured` input builds a hostile shape.
 pub const HOSTILE_STRUCTURED: u8 = 0xE0;
 
+/// The first of the eight first bytes (`0xD0..=0xD7`) from which a `structured` input
+/// builds a hostile mode-3 shape ([`synth::arbitrary_hostile_prefix_file`]). Below
+/// [`HOSTILE_STRUCTURED`], so the inputs that built mode-2 hostile shapes still do;
+/// no committed seed began with these bytes when they were given this meaning.
+pub const HOSTILE_PREFIX_STRUCTURED: u8 = 0xD0;
+
 /// The memory bounds alone (no other property), for a file built to be hostile: the
 /// whole-buffer decode, the streaming decoder, `validate` and `inspect`.
 fn decode_memory_checks(data: &[u8], limits: Limits) {
@@ -711,14 +795,32 @@ fn decode_memory_checks(data: &[u8], limits: Limits) {
 /// repaired so the field checks see them, must not panic, and the readers must
 /// agree on the mutated bytes ([`differential`], [`stream_split`]).
 ///
+/// One time in four, before those mutations, one predictive segment's stream is
+/// damaged by the letter of spec 5.4.4 (mode 3) or 5.3.5 (mode 2)
+/// ([`gen::stream_fault`]: cut short, inside an escape's raw bits too, a padding bit
+/// set, bytes after it, a run past the last row, a wrong length, a bit flipped); when
+/// no other mutation follows and the spec decides the outcome, the decoder must
+/// report exactly that error code at that offset.
+///
 /// An input whose first byte is `0xE0` or more (one in eight) builds a hostile shape
 /// instead, from the bytes after it ([`synth::arbitrary_hostile_file`]: many rows ×
 /// many columns in mode 2, model 0, all-zero streams, long escapes, deep skeletons up
-/// to the joint limit); every reader must then also keep to its memory bound.
+/// to the joint limit), and one whose first byte is `0xD0` to `0xD7` (one in 32) the
+/// mode-3 hostile shapes ([`synth::arbitrary_hostile_prefix_file`]: the same, with
+/// runs of zeros of every length); every reader must then also keep to its memory
+/// bound.
 pub fn structured(data: &[u8]) {
-    let hostile = data.first().is_some_and(|&b| b >= HOSTILE_STRUCTURED);
-    let mut u = Unstructured::new(if hostile { &data[1..] } else { data });
-    let model = if hostile { synth::arbitrary_hostile_file(&mut u) } else { arbitrary_file(&mut u) };
+    let first = data.first().copied().unwrap_or(0);
+    let hostile = first >= HOSTILE_STRUCTURED;
+    let hostile_prefix = (HOSTILE_PREFIX_STRUCTURED..HOSTILE_PREFIX_STRUCTURED + 8).contains(&first);
+    let mut u = Unstructured::new(if hostile || hostile_prefix { &data[1..] } else { data });
+    let model = if hostile {
+        synth::arbitrary_hostile_file(&mut u)
+    } else if hostile_prefix {
+        synth::arbitrary_hostile_prefix_file(&mut u)
+    } else {
+        arbitrary_file(&mut u)
+    };
     let Ok(model) = model else { return };
     let bytes = match model.write() {
         Ok(b) => b,
@@ -734,7 +836,17 @@ pub fn structured(data: &[u8]) {
     assert!(via_stream(&bytes, &pieces, limits) == Ok(want), "streamed frames differ (pieces {pieces:?})");
 
     let mut mutated = bytes.clone();
+    // A damaged stream first (the random mutations below rarely keep a stream's
+    // length and CRC right, so they seldom reach the stream checks).
+    let mut prescribed = None;
+    if u.ratio(1, 4).unwrap_or(false) {
+        if let Ok(Some(fault)) = gen::stream_fault(&mut u, &model, &bytes) {
+            prescribed = fault.expected.map(|e| (e, fault.what));
+            mutated = fault.bytes;
+        }
+    }
     let count = u.int_in_range(0..=6).unwrap_or(0);
+    let faulted = mutated.clone();
     for _ in 0..count {
         if mutated.is_empty() || mutate(&mut u, &mut mutated).is_err() {
             break;
@@ -743,7 +855,12 @@ pub fn structured(data: &[u8]) {
     if u.arbitrary().unwrap_or(false) {
         fix_crcs(&mut mutated);
     }
-    if hostile {
+    if let Some((want, what)) = prescribed.filter(|_| mutated == faulted) {
+        // Nothing but the stream fault: the spec says what the decoder reports.
+        let got = via_decoder(&mutated, limits).map(|_| ());
+        assert_eq!(got, Err(want), "the decoder's verdict on a stream fault is not the spec's ({what})");
+    }
+    if hostile || hostile_prefix {
         // The hostile model itself: every reader within its bound (spec 7.2).
         decode_memory_checks(&bytes, compare_limits());
     }
@@ -1027,7 +1144,8 @@ pub fn encode(data: &[u8]) {
     }
 }
 
-/// Arbitrary options of the predictive encoder (SIB 1.1 mode 2).
+/// Arbitrary options of the predictive encoder (SIB 1.1 mode 2, or one time in three
+/// SIB 1.4 mode 3).
 pub fn arbitrary_predictive_options(u: &mut Unstructured<'_>, frames: usize) -> arbitrary::Result<sibap_encoder::predictive::PredictiveOptions> {
     use sibap_encoder::Goal;
     let goal = match u.int_in_range(0u8..=3)? {
@@ -1039,12 +1157,16 @@ pub fn arbitrary_predictive_options(u: &mut Unstructured<'_>, frames: usize) -> 
     let global_step = if u.ratio(1, 5)? { Some(*u.choose(&[1e-6, 0.01, 1.0, 100.0])?) } else { None };
     let segment_frames = if u.ratio(1, 2)? { sibap_encoder::predictive::DEFAULT_SEGMENT_FRAMES } else { u.int_in_range(1..=frames as u16 + 1)? };
     let anchor_every = if u.ratio(1, 4)? { Some(u.int_in_range(1..=4)?) } else { None };
-    Ok(sibap_encoder::predictive::PredictiveOptions { goal, global_step, segment_frames, anchor_every, ..Default::default() })
+    // Drawn last, so that an older input still gives the options it gave; one that has
+    // run out draws 0, mode 2, as before.
+    let coder = if u.int_in_range(0u8..=2).unwrap_or(0) == 2 { sibap::predictive::ResidualCoder::Prefix } else { sibap::predictive::ResidualCoder::Rans };
+    Ok(sibap_encoder::predictive::PredictiveOptions { goal, global_step, segment_frames, anchor_every, coder, ..Default::default() })
 }
 
 /// The predictive encoder on one motion: it must not panic or build an invalid file;
 /// a file it returns is canonical, of its predicted size, declares 1.1 (1.2 with a
-/// masked initial pose), decodes bit
+/// masked initial pose, 1.3 with sorted columns, 1.4 with mode-3 segments, each coded
+/// as the options say), decodes bit
 /// for bit to the encoder's reconstruction (whole and in 7-byte pieces) and meets the
 /// error bound it was given, with a peak heap within its own estimate. Option, input
 /// and infeasibility errors are fine (a motion past the default decoder limits is
@@ -1065,12 +1187,20 @@ pub fn encode_predictive_checks(motion: &sibap_motion::Motion, p: &sibap_encoder
     assert_eq!(out.file.write().as_deref().map_err(|e| e.to_string()), Ok(&out.bytes[..]), "{what}: bytes are not the model's canonical bytes");
     assert_eq!(out.bytes.len() as u64, sibap_encoder::predicted_size(&out.file), "{what}: size differs from the prediction");
     // Mode 2 says 1.1; the compact layouts (used exactly when they save
-    // MIN_LAYOUT_SAVING bytes together) 1.2 (masked pose) or 1.3 (sorted columns).
+    // MIN_LAYOUT_SAVING bytes together) 1.2 (masked pose) or 1.3 (sorted columns);
+    // mode 3 1.4 ([ENC-3]), whatever the layout. Every segment has the coder asked for.
     let h = &out.file.header;
     let layout = sibap_encoder::predictive_head_layout(h.source_dofs as usize, &h.initial_pose, h.coded_dofs());
     assert_eq!((h.pose_masked, h.columns_sorted), (layout.pose_masked, layout.columns_sorted), "{what}: the layout is the one that saves enough");
     assert!(!h.columns_sorted || h.column_order_is_sorted(), "{what}: sorted columns with an order that is not increasing");
-    if h.columns_sorted {
+    assert!(out.file.segments.iter().all(|s| s.mode() == p.coder.mode()), "{what}: a segment is not coded as asked");
+    if p.coder == sibap::predictive::ResidualCoder::Prefix {
+        // (A one-frame file has no segment; the encoder says 1.4 for it too, as mode 2
+        // says 1.1 for it: not checked, as below.)
+        if !out.file.segments.is_empty() {
+            assert_eq!(h.version_minor, sibap::format::VERSION_MINOR_PREFIX, "{what}: a file with mode-3 segments says 1.4");
+        }
+    } else if h.columns_sorted {
         assert_eq!(h.version_minor, 3, "{what}: a file with sorted columns says 1.3");
     } else if h.pose_masked {
         assert_eq!(h.version_minor, 2, "{what}: a file with a masked initial pose says 1.2");
@@ -1307,11 +1437,27 @@ pub fn motion_text(data: &[u8]) {
 /// predicted column on `model` with the slope predictor (the most work per value),
 /// residuals from `residual(row, column)` (0 for model 0), optionally anchored.
 pub fn mode2_model(dofs: u16, fdf: u16, nd: u16, segments: u32, model: u8, anchored: bool, residual: impl Fn(usize, usize) -> i32) -> SibFile {
+    predictive_model(sibap::predictive::ResidualCoder::Rans, dofs, fdf, nd, segments, model, anchored, residual)
+}
+
+/// [`mode2_model`] with its residuals coded by `coder`: mode 2 (SIB 1.1) or mode 3
+/// (SIB 1.4, `version_minor` 4 as [ENC-3] asks).
+#[allow(clippy::too_many_arguments)]
+pub fn predictive_model(
+    coder: sibap::predictive::ResidualCoder,
+    dofs: u16,
+    fdf: u16,
+    nd: u16,
+    segments: u32,
+    model: u8,
+    anchored: bool,
+    residual: impl Fn(usize, usize) -> i32,
+) -> SibFile {
     use sibap::format::Profile;
-    use sibap::predictive::{ColumnCoding, Predictor};
+    use sibap::predictive::{ColumnCoding, Predictor, ResidualCoder};
     let (m, f) = (dofs as usize, fdf as usize);
     let header = FileHeader {
-        version_minor: 1,
+        version_minor: if coder == ResidualCoder::Prefix { sibap::format::VERSION_MINOR_PREFIX } else { 1 },
         profile: Profile::Generic,
         columns_sorted: false,
         pose_masked: false,
@@ -1333,7 +1479,7 @@ pub fn mode2_model(dofs: u16, fdf: u16, nd: u16, segments: u32, model: u8, ancho
             rows: nd,
             anchor: anchored.then(|| (0..m).map(|k| k as f32 * 0.5).collect()),
             table: Vec::new(),
-            body: sibap::SegmentBody::Predictive { columns: columns.clone(), floats: vec![0.0; rows * f], residuals: residuals.clone() },
+            body: sibap::SegmentBody::Predictive { columns: columns.clone(), floats: vec![0.0; rows * f], residuals: residuals.clone(), coder },
         })
         .collect();
     SibFile { header, skeleton: None, segments, ancillary: Vec::new() }
@@ -1362,8 +1508,50 @@ pub fn chain_skeleton(joints: usize, source_dofs: usize) -> (Skeleton, Vec<u8>) 
 /// declaring a huge matrix on model 0, of 16 MiB and within the
 /// comparing targets' 4 MiB; an all-zero stream; the longest escapes; many segments)
 /// and deep skeletons (one chain at the small joint limit of 300, one past it, one at
-/// the default limit of 1024). Each at most 64 KiB (`-max_len` of `fuzz/ci.sh`).
+/// the default limit of 1024), then the mode-3 worst shapes ([`prefix_hostile_files`]).
+/// Each at most 64 KiB (`-max_len` of `fuzz/ci.sh`).
 pub fn hostile_files() -> Vec<(String, Vec<u8>)> {
+    let mut out = mode2_hostile_files();
+    out.extend(prefix_hostile_files());
+    out
+}
+
+/// The mode-3 (SIB 1.4) hostile seeds, by name (`hostile-m3-*`): 4 MiB of model-0
+/// output (no stream at all); a stream of zeros only, a run-of-16 symbol per 16
+/// residuals of 63 columns × 8191 rows (and a run cut at the last row); every
+/// residual the longest escape (a code and 23 raw bits); runs of 15 zeros
+/// (8 + 4 + 2 + 1) between values ±1; and 64 short segments. The all-zero and the runs-of-15
+/// streams hold more than the decoders' 1 MiB residual cache
+/// (`sibap::predictive::RESIDUAL_CACHE_BYTES`), so runs straddle its end and the rows
+/// after it are decoded again from the positions the checking pass left. Each at
+/// most 64 KiB, and within the comparing targets' 4 MiB of output.
+pub fn prefix_hostile_files() -> Vec<(String, Vec<u8>)> {
+    use sibap::predictive::{ResidualCoder::Prefix, MAX_ABS_RESIDUAL};
+    let esc = MAX_ABS_RESIDUAL as i32;
+    let files: Vec<(&str, SibFile)> = vec![
+        ("hostile-m3-model0-4mib", predictive_model(Prefix, 256, 0, 4095, 1, 0, true, |_, _| 0)),
+        // Model 16 (P(0) = 0.998): the cheapest code of a run of 16. 63 × 8191 × 4
+        // bytes of residuals: the cache ends at row 4161, inside a run of 16.
+        ("hostile-m3-zero-stream", predictive_model(Prefix, 64, 1, 8191, 1, 16, true, |_, _| 0)),
+        ("hostile-m3-long-escapes", predictive_model(Prefix, 8, 0, 256, 2, 1, false, move |t, j| if (t + j) % 2 == 0 { esc } else { -esc })),
+        // A value every 16 rows, shifted by the column: runs of 15 = 8 + 4 + 2 + 1,
+        // ending at every row offset (and at the last row); 40 × 8191 × 4 bytes of
+        // residuals, the cache ends at row 6553, inside the runs of most columns.
+        ("hostile-m3-runs-of-15", predictive_model(Prefix, 40, 0, 8191, 1, 60, false, |t, j| if (t + j) % 16 == 0 { 1 } else { 0 })),
+        ("hostile-m3-many-segments", predictive_model(Prefix, 64, 0, 64, 64, 16, false, |t, j| if (t * 7 + j) % 97 == 0 { -2 } else { 0 })),
+    ];
+    files
+        .into_iter()
+        .map(|(name, f)| {
+            let bytes = f.write().unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(bytes.len() <= 65536, "{name}: {} bytes, over -max_len", bytes.len());
+            (name.to_string(), bytes)
+        })
+        .collect()
+}
+
+/// The mode-2 and deep-skeleton seeds of [`hostile_files`].
+fn mode2_hostile_files() -> Vec<(String, Vec<u8>)> {
     use sibap::predictive::MAX_ABS_RESIDUAL;
     let esc = MAX_ABS_RESIDUAL as i32;
     let mut out: Vec<(String, SibFile)> = vec![

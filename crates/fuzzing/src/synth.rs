@@ -3,15 +3,17 @@
 //! Used by the property tests (proptest supplies the bytes), the `structured` fuzz
 //! target (libFuzzer supplies them) and the fuzz seeds ([`crate::golden_files`]).
 //! Every model this returns must pass [`SibFile::write`]; values stay small so sums
-//! never overflow. Segments are dense, sparse or (SIB 1.1) predictive: arbitrary
-//! column codings (every step code, predictor and model, model 0 included), float
-//! columns, and residuals from 0 up to escapes of 23 raw bits.
+//! never overflow. Segments are dense, sparse or predictive, mode 2 (SIB 1.1, rANS)
+//! or mode 3 (SIB 1.4, prefix codes): arbitrary column codings (every step code,
+//! predictor and model, model 0 included), float columns, and residuals from 0 up to
+//! escapes of 23 raw bits; mode-3 columns are also often mostly or wholly zero, so
+//! that their streams hold runs of every length.
 
 use arbitrary::{Result, Unstructured};
 
 use sibap::format::{FileHeader, Profile};
 use sibap::model::{AncillaryChunk, Segment, SegmentBody, SibFile};
-use sibap::predictive::{ColumnCoding, Predictor, MAX_ABS_RESIDUAL, MODEL_COUNT};
+use sibap::predictive::{ColumnCoding, Predictor, ResidualCoder, MAX_ABS_RESIDUAL, MODEL_COUNT};
 use sibap::skel::{Channel, ChannelKind, Convention, EulerOrder, Joint, Skeleton};
 use sibap::FrameRate;
 
@@ -31,6 +33,18 @@ fn f32s(u: &mut Unstructured<'_>, count: usize) -> Result<Vec<f32>> {
 
 /// A valid model of at most a few kilobytes.
 pub fn arbitrary_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
+    file_with(u, None)
+}
+
+/// A valid model like [`arbitrary_file`]'s whose segments are all predictive: three
+/// in four coded with `coder`, the others with the other coder (so a file can switch
+/// between mode 2 and mode 3). The base of [`crate::gen`]'s stream faults.
+pub fn arbitrary_predictive_file(u: &mut Unstructured<'_>, coder: ResidualCoder) -> Result<SibFile> {
+    file_with(u, Some(coder))
+}
+
+/// [`arbitrary_file`] (`predictive` `None`) or [`arbitrary_predictive_file`].
+fn file_with(u: &mut Unstructured<'_>, predictive: Option<ResidualCoder>) -> Result<SibFile> {
     let profile = if u.ratio(1, 6)? { Profile::Mpeg4Bap } else { Profile::Generic };
     let source_dofs: u16 = u.int_in_range(1..=14)?;
     let mut order: Vec<u16> = (0..source_dofs).filter(|_| u.ratio(3, 4).unwrap_or(true)).collect();
@@ -67,13 +81,26 @@ pub fn arbitrary_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
     let mut segments = Vec::new();
     for s in 0..header.segment_count() {
         let rows = header.rows_of_segment(s);
-        let predictive = u.ratio(1, 4)?;
+        // A quarter of the segments are mode 2, as before mode 3 existed, and an eighth
+        // mode 3: mode 3 takes its share from modes 0 and 1, so mode 2 is exercised as
+        // often as it was. (An input that has run out draws 0: mode 2, as before.)
+        let coder = match predictive {
+            None => match u.int_in_range(0u8..=7)? {
+                0 | 1 => Some(ResidualCoder::Rans),
+                2 => Some(ResidualCoder::Prefix),
+                _ => None,
+            },
+            Some(main) if u.ratio(3, 4)? => Some(main),
+            Some(ResidualCoder::Rans) => Some(ResidualCoder::Prefix),
+            Some(ResidualCoder::Prefix) => Some(ResidualCoder::Rans),
+        };
+        let predictive = coder.is_some();
         let max_len = if predictive { 0 } else { (1usize << index_bits).min(24) };
         let table_len = u.int_in_range(0..=max_len)?;
         let table = f32s(u, table_len)?;
         let anchor = if u.ratio(1, 3)? { Some(f32s(u, m)?) } else { None };
-        if predictive {
-            let body = arbitrary_predictive(u, rows, m, f)?;
+        if let Some(coder) = coder {
+            let body = arbitrary_predictive(u, rows, m, f, coder)?;
             segments.push(Segment { first_frame: 1 + (s * segment_frames as usize) as u32, rows: rows as u16, anchor, table, body });
             continue;
         }
@@ -124,8 +151,9 @@ pub fn arbitrary_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
     Ok(SibFile { header, skeleton, segments, ancillary })
 }
 
-/// A predictive (mode 2) body: `rows` rows of `m` coded columns, the first `f` floats.
-fn arbitrary_predictive(u: &mut Unstructured<'_>, rows: usize, m: usize, f: usize) -> Result<SegmentBody> {
+/// A predictive body (mode 2 or 3, as `coder` says): `rows` rows of `m` coded
+/// columns, the first `f` floats.
+fn arbitrary_predictive(u: &mut Unstructured<'_>, rows: usize, m: usize, f: usize, coder: ResidualCoder) -> Result<SegmentBody> {
     let columns = (f..m)
         .map(|_| {
             Ok(ColumnCoding {
@@ -135,14 +163,35 @@ fn arbitrary_predictive(u: &mut Unstructured<'_>, rows: usize, m: usize, f: usiz
             })
         })
         .collect::<Result<Vec<_>>>()?;
+    // Mode 3 codes runs of 2, 4, 8 and 16 zeros with symbols of their own, and a run
+    // is cut at the column's last row ([R-PFX-2]): besides ordinary residuals (where
+    // runs are short), some columns are mostly zeros (long runs between rare values)
+    // or all zeros (runs of 16 and the binary digits of the rest). Mode 2 keeps the
+    // residuals it always had.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Zeros {
+        Ordinary,
+        Sparse,
+        All,
+    }
+    let zeros: Vec<Zeros> = match coder {
+        ResidualCoder::Rans => vec![Zeros::Ordinary; columns.len()],
+        ResidualCoder::Prefix => {
+            columns.iter().map(|_| Ok(*u.choose(&[Zeros::Ordinary, Zeros::Ordinary, Zeros::Sparse, Zeros::All])?)).collect::<Result<_>>()?
+        }
+    };
     let floats = f32s(u, rows * f)?;
     let mut residuals = Vec::with_capacity(rows * columns.len());
     for _ in 0..rows {
-        for c in &columns {
-            residuals.push(if c.model == 0 { 0 } else { arbitrary_residual(u)? });
+        for (c, z) in columns.iter().zip(&zeros) {
+            residuals.push(match (c.model, z) {
+                (0, _) | (_, Zeros::All) => 0,
+                (_, Zeros::Sparse) if !u.ratio(1, 10)? => 0,
+                _ => arbitrary_residual(u)?,
+            });
         }
     }
-    Ok(SegmentBody::Predictive { columns, floats, residuals })
+    Ok(SegmentBody::Predictive { columns, floats, residuals, coder })
 }
 
 /// A residual: mostly 0 and small, sometimes a direct value up to 15, a short
@@ -204,6 +253,15 @@ fn arbitrary_skeleton(u: &mut Unstructured<'_>, source_dofs: usize) -> Result<(S
 /// short. (The seeds `seeds/sib/hostile-*` go up to 16 MiB.)
 pub const HOSTILE_DECODED_BYTES: usize = 1 << 20;
 
+/// The largest decoded size [`arbitrary_hostile_prefix_file`] declares: half the
+/// comparing targets' `max_decoded_bytes`. Above [`HOSTILE_DECODED_BYTES`] because
+/// the decoders cache the first 1 MiB of a segment's residuals
+/// (`sibap::predictive::RESIDUAL_CACHE_BYTES`) and decode the rows after it again
+/// from positions the checking pass left, in mode 3 a bit position and the zeros
+/// still due of a run that straddles the cache's end: only a segment of more than
+/// 1 MiB of residuals reaches that.
+pub const HOSTILE_PREFIX_DECODED_BYTES: usize = 2 << 20;
+
 /// The largest joint count [`arbitrary_deep_skeleton`] builds: the joint limit of
 /// `Limits::small()`, which the comparing targets use (a count equal to the limit
 /// passes, spec [R-LIMIT-1]).
@@ -227,7 +285,28 @@ fn log_size(u: &mut Unstructured<'_>, max: usize) -> Result<usize> {
 /// residual, the stream is a few words) or full of long escapes (up to
 /// `MAX_ABS_RESIDUAL`, 23 raw bits); one segment of all the rows or many short ones;
 /// anchors; and a skeleton that is often a deep chain up to [`HOSTILE_MAX_JOINTS`].
+/// Every segment is mode 2 ([`arbitrary_hostile_prefix_file`] builds the mode-3
+/// shapes); the bytes it reads are those it read before mode 3 existed, so a
+/// committed input (`fuzz/regressions/structured/`) still builds the same file.
 pub fn arbitrary_hostile_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
+    hostile_file(u, false)
+}
+
+/// The hostile shapes of [`arbitrary_hostile_file`] in SIB 1.4 mode 3 (prefix
+/// codes): the same shapes up to [`HOSTILE_PREFIX_DECODED_BYTES`], model 0, all-zero columns (runs of 16 zeros, a few bits
+/// per 16 residuals, runs that straddle the decoders' residual cache), the longest
+/// escapes (a code and 23 raw bits), and one more shape, columns of runs of 13 to 16
+/// or 30 to 32 zeros between values ±1 (every run symbol and every binary digit of a
+/// run's rest, runs ending at a column's last row). One file in four mixes in mode-2
+/// segments, so a reader switches coders between segments.
+pub fn arbitrary_hostile_prefix_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
+    hostile_file(u, true)
+}
+
+/// [`arbitrary_hostile_file`] (`prefix` false: every draw as it always was) or
+/// [`arbitrary_hostile_prefix_file`]; every draw for mode 3 alone is made only when
+/// `prefix` is true.
+fn hostile_file(u: &mut Unstructured<'_>, prefix: bool) -> Result<SibFile> {
     let source_dofs = log_size(u, 300)? as u16;
     let m = source_dofs as usize;
     let mut order: Vec<u16> = (0..source_dofs).collect();
@@ -235,12 +314,14 @@ pub fn arbitrary_hostile_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
         order.reverse();
     }
     let fdf: u16 = u.int_in_range(0..=m.min(2) as u16)?;
-    let max_frames = (HOSTILE_DECODED_BYTES / (4 * m)).clamp(2, 1 << 16);
+    let max_bytes = if prefix { HOSTILE_PREFIX_DECODED_BYTES } else { HOSTILE_DECODED_BYTES };
+    let max_frames = (max_bytes / (4 * m)).clamp(2, 1 << 16);
     let frame_count = 1 + log_size(u, max_frames - 1)? as u32;
     let segment_frames: u16 =
         if u.ratio(2, 3)? { (frame_count - 1).clamp(1, u16::MAX as u32) as u16 } else { log_size(u, frame_count as usize)?.min(u16::MAX as usize) as u16 };
     let header = FileHeader {
-        version_minor: 1,
+        // [ENC-3]: 1.4 for a file with a mode-3 segment.
+        version_minor: if prefix { 4 } else { 1 },
         profile: Profile::Generic,
         columns_sorted: false,
         pose_masked: false,
@@ -262,14 +343,27 @@ pub fn arbitrary_hostile_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
         AllZeroStream,
         LongEscape,
         Mixed,
+        /// Mode 3 only: a value ±1 every `period` rows of a column, zeros between.
+        Runs,
     }
-    let mut kind = *u.choose(&[Kind::Zero, Kind::Zero, Kind::AllZeroStream, Kind::LongEscape, Kind::Mixed])?;
+    let mut kind = if prefix {
+        *u.choose(&[Kind::Zero, Kind::AllZeroStream, Kind::AllZeroStream, Kind::LongEscape, Kind::Mixed, Kind::Runs])?
+    } else {
+        *u.choose(&[Kind::Zero, Kind::Zero, Kind::AllZeroStream, Kind::LongEscape, Kind::Mixed])?
+    };
     // Every chunk within the 1 MiB of `Limits::small()`: coded residuals (up to ~30
-    // bits each for the longest escapes) only up to 2^17 per file; above that, the
-    // streams code zeros (at most a few bits each).
+    // bits each for the longest escapes in mode 2, a code of up to 15 bits and 23 raw
+    // bits in mode 3) only up to 2^17 per file; above that, the streams code zeros
+    // (at most a few bits each, or a few bits per run of 16 in mode 3).
     if matches!(kind, Kind::LongEscape | Kind::Mixed) && (frame_count as usize - 1) * (m - f) > 1 << 17 {
         kind = Kind::AllZeroStream;
     }
+    // Runs of 13-16 and 30-32 zeros: run symbols of every length and rests of every
+    // binary digit (a period of 16 codes runs of 15 = 8 + 4 + 2 + 1). At most ~4 bits per
+    // residual with these periods, so no size guard is needed.
+    let period = if kind == Kind::Runs { *u.choose(&[14usize, 15, 16, 17, 31, 32, 33])? } else { 0 };
+    // Mode 3: one file in four mixes in mode-2 segments.
+    let mixed = prefix && u.ratio(1, 4)?;
     let mut segments = Vec::new();
     for s in 0..header.segment_count() {
         let rows = header.rows_of_segment(s);
@@ -278,7 +372,7 @@ pub fn arbitrary_hostile_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
         for _ in f..m {
             let model = match kind {
                 Kind::Zero => 0,
-                Kind::AllZeroStream | Kind::LongEscape => u.int_in_range(1..=(MODEL_COUNT - 1) as u8)?,
+                Kind::AllZeroStream | Kind::LongEscape | Kind::Runs => u.int_in_range(1..=(MODEL_COUNT - 1) as u8)?,
                 Kind::Mixed => {
                     if u.ratio(1, 2)? {
                         0
@@ -292,10 +386,18 @@ pub fn arbitrary_hostile_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
         let floats = f32s(u, rows * f).or_else(|_| Ok::<_, arbitrary::Error>(vec![0.0; rows * f]))?;
         let mut residuals = Vec::with_capacity(rows * columns.len());
         let sign = u.arbitrary::<bool>().unwrap_or(false);
+        // (The first segment is always mode 3, so a mode-3 shape has mode 3.)
+        let coder = if !prefix || (mixed && s > 0 && u.arbitrary::<bool>().unwrap_or(false)) { ResidualCoder::Rans } else { ResidualCoder::Prefix };
         for t in 0..rows {
             for (j, c) in columns.iter().enumerate() {
                 residuals.push(match (c.model, kind) {
                     (0, _) | (_, Kind::AllZeroStream) => 0,
+                    // Shifted by the column, so the runs end at every row offset.
+                    (_, Kind::Runs) => match (t + j) % period {
+                        0 if sign => -1,
+                        0 => 1,
+                        _ => 0,
+                    },
                     // The longest escape (E = 23), alternating in sign.
                     (_, Kind::LongEscape) => {
                         let a = MAX_ABS_RESIDUAL as i32;
@@ -314,7 +416,7 @@ pub fn arbitrary_hostile_file(u: &mut Unstructured<'_>) -> Result<SibFile> {
             rows: rows as u16,
             anchor,
             table: Vec::new(),
-            body: SegmentBody::Predictive { columns, floats, residuals },
+            body: SegmentBody::Predictive { columns, floats, residuals, coder },
         });
     }
     let skeleton = if u.ratio(2, 3).unwrap_or(false) { Some(arbitrary_deep_skeleton(u, m)?) } else { None };
