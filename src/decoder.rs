@@ -29,7 +29,7 @@ use crate::predictive::{
     check_stream_into, has_stream, step_of_code, ColumnCoding, Predictor, ResidualCoder, RowDecoder, RowPosition, MODEL_COUNT, RESIDUAL_CACHE_BYTES,
     STREAM_HEAD,
 };
-use crate::prefix::{check_prefix_stream, CodeSet, Cursor, PrefixRows, CODE_SET_BYTES};
+use crate::prefix::{check_prefix_stream, CachedColumn, CodeSet, Cursor, PrefixCache, PrefixRows, CODE_SET_BYTES, WINDOW_RESIDUALS};
 use crate::skel::parse_skel;
 use crate::skel::Skeleton;
 
@@ -444,6 +444,11 @@ struct Body {
     codes: CodeSet,
     prefix_resume: Vec<Cursor>,
     prefix_work: Vec<Cursor>,
+    /// Mode 3: the residuals of a segment's first rows (the counterpart of
+    /// `residuals`), and, per predicted column, how many of its escapes the rows
+    /// output so far held (the row loop reads the cache in row order).
+    prefix_cache: PrefixCache,
+    prefix_escapes_read: Vec<usize>,
     /// Whether the SIMD kernels run (`kernels::available()`); otherwise the scalar loops.
     simd: bool,
     /// `Limits::max_alloc_bytes`, charged before a predictive segment's buffers grow.
@@ -627,6 +632,8 @@ impl Machine {
                     codes: CodeSet::default(),
                     prefix_resume: Vec::new(),
                     prefix_work: Vec::new(),
+                    prefix_cache: PrefixCache::default(),
+                    prefix_escapes_read: Vec::new(),
                     deferred: None,
                     simd: use_simd(&self.opts),
                     max_alloc: limits.max_alloc_bytes,
@@ -961,14 +968,21 @@ impl Body {
         let stream_at = data_at + stream_at as u64;
         let c = columns.len();
         // Model 0 everywhere: every residual is 0 and there is nothing to check or keep.
-        let cached_rows = if has_stream(&columns) && c > 0 { rows.min(RESIDUAL_CACHE_BYTES / (4 * c)) } else { 0 };
+        // (Mode 3 caches a byte per residual, and 4 more per escape.)
+        let per_residual = match coder {
+            ResidualCoder::Rans => 4,
+            ResidualCoder::Prefix => PrefixCache::BYTES_PER_RESIDUAL,
+        };
+        let cached_rows = if has_stream(&columns) && c > 0 { rows.min(RESIDUAL_CACHE_BYTES / (per_residual * c)) } else { 0 };
         // Budget (spec 8): the cache, one row, the column plans; charged before they
         // are allocated, with the state charged at HEAD.
         let prefix = match coder {
             ResidualCoder::Rans => 0,
-            ResidualCoder::Prefix => CODE_SET_BYTES + 2 * core::mem::size_of::<Cursor>() as u64 * c as u64,
+            ResidualCoder::Prefix => {
+                CODE_SET_BYTES + (2 * core::mem::size_of::<Cursor>() + 2 * core::mem::size_of::<usize>()) as u64 * c as u64 + WINDOW_RESIDUALS as u64
+            }
         };
-        let need = body_state_bytes(h.source_dofs as usize) + 4 * (cached_rows * c) as u64 + PREDICTIVE_BYTES_PER_COLUMN * c as u64 + prefix;
+        let need = body_state_bytes(h.source_dofs as usize) + (per_residual * cached_rows * c) as u64 + PREDICTIVE_BYTES_PER_COLUMN * c as u64 + prefix;
         if need > self.max_alloc {
             return err(
                 ErrorCode::LimitExceeded,
@@ -999,8 +1013,8 @@ impl Body {
             ResidualCoder::Prefix => {
                 // Mode 3 keeps each column's position at the cache's end in `Body`
                 // (`prefix_resume`), not in the plan's `RowPosition`.
-                self.codes.prepare(&columns);
-                check_prefix_stream(&columns, &self.codes, rows, stream, stream_at, &slots, c, &mut self.residuals, cached_rows, &mut self.prefix_resume)?;
+                self.codes.prepare(&columns, rows);
+                check_prefix_stream(&columns, &self.codes, rows, stream, stream_at, &mut self.prefix_cache, cached_rows, &mut self.prefix_resume)?;
                 RowPosition::default()
             }
         };
@@ -1084,10 +1098,16 @@ impl Body {
         }
     }
 
-    /// Mode 2: per row, the float columns as in dense mode, then every other coded
-    /// column predicted from its last two values plus its residual times its step.
+    /// Mode 2 and 3: per row, the float columns as in dense mode, then every other
+    /// coded column predicted from its last two values plus its residual times its
+    /// step.
     fn run_predictive_rows(&mut self, plan: &SegmentPlan<'_>, pose: &mut [f32], mut rows: Rows<'_>) -> bool {
-        let pp = plan.predictive.as_ref().expect("a mode-2 plan");
+        let pp = plan.predictive.as_ref().expect("a predictive plan");
+        if let Rows::Into(out) = &mut rows {
+            if plan.first_row == 0 && !plan.pull && plan.rows <= pp.cached_rows {
+                return self.rebuild_columns(plan, pp, pose, out);
+            }
+        }
         let h = &self.header;
         let f = h.fdf as usize;
         let (float_cols, coded_cols) = h.column_order.split_at(f);
@@ -1103,16 +1123,26 @@ impl Body {
         let (_, prev) = self.prev.split_at_mut(previous.len());
         let (prev_half, prev_slope) = prev.split_at_mut(half.len());
         // Rows past the cached ones: decoded again from where the cache ends, one row
-        // at a time into `row` (entries of model-0 columns stay 0).
-        let mut rest = RowDecoder::resume_to(&pp.columns, pp.stream, pp.stream_at, pp.resume.get(), Some(&pp.slots));
-        let prefix_rows = PrefixRows::new(&pp.columns, &self.codes, pp.stream, &pp.slots);
-        let cursors = if plan.pull {
-            &mut self.prefix_resume
-        } else {
-            self.prefix_work.clear();
-            self.prefix_work.extend_from_slice(&self.prefix_resume);
-            &mut self.prefix_work
+        // at a time into `row` (entries of model-0 columns stay 0), by the reader of
+        // the segment's mode. A whole-segment run reads from a copy of mode 3's
+        // positions, so an overflow dry run moves nothing.
+        let mut rest = match pp.coder {
+            ResidualCoder::Rans => Rest::Rans(RowDecoder::resume_to(&pp.columns, pp.stream, pp.stream_at, pp.resume.get(), Some(&pp.slots))),
+            ResidualCoder::Prefix => {
+                let cursors = if plan.pull {
+                    &mut self.prefix_resume
+                } else {
+                    self.prefix_work.clear();
+                    self.prefix_work.extend_from_slice(&self.prefix_resume);
+                    &mut self.prefix_work
+                };
+                Rest::Prefix(PrefixRows::new(&pp.columns, &self.codes, pp.stream, &pp.slots), cursors)
+            }
         };
+        if plan.first_row == 0 {
+            self.prefix_escapes_read.clear();
+            self.prefix_escapes_read.resize(c, 0);
+        }
         let row = &mut self.row;
         row.clear();
         row.resize(c, 0);
@@ -1122,18 +1152,24 @@ impl Body {
             }
             // Columns are independent, so any order gives the spec's result (5.3.2).
             let at_row = plan.first_row + r;
-            let q: &[i32] = if at_row < pp.cached_rows {
-                &self.residuals[at_row * c..(at_row + 1) * c]
-            } else {
-                // The checking pass read these same bytes without error.
-                match pp.coder {
-                    ResidualCoder::Rans => {
-                        let ok = rest.next_row(row);
-                        debug_assert!(ok.is_ok(), "a checked stream decodes again");
+            let q: &[i32] = match (&mut rest, at_row < pp.cached_rows) {
+                (Rest::Rans(_), true) => &self.residuals[at_row * c..(at_row + 1) * c],
+                (Rest::Prefix(..), true) => {
+                    for (j, (&s, read)) in pp.slots.iter().zip(self.prefix_escapes_read.iter_mut()).enumerate() {
+                        row[s] = self.prefix_cache.column(j).residual(at_row, read);
                     }
-                    ResidualCoder::Prefix => prefix_rows.next_row(cursors, row),
+                    &row[..]
                 }
-                &row[..]
+                // The checking pass read these same bytes without error.
+                (Rest::Rans(rows), false) => {
+                    let ok = rows.next_row(row);
+                    debug_assert!(ok.is_ok(), "a checked stream decodes again");
+                    &row[..]
+                }
+                (Rest::Prefix(rows, cursors), false) => {
+                    rows.next_row(cursors, row);
+                    &row[..]
+                }
             };
             let (q_previous, q) = q.split_at(previous.len());
             let (q_half, q_slope) = q.split_at(half.len());
@@ -1152,10 +1188,108 @@ impl Body {
             }
             rows.put(r, pose);
         }
-        if plan.pull {
-            pp.resume.set(rest.position());
+        if let (true, Rest::Rans(rows)) = (plan.pull, &rest) {
+            pp.resume.set(rows.position());
         }
         h.column_order.iter().all(|&k| pose[k as usize].is_finite())
+    }
+
+    /// [`run_predictive_rows`](Self::run_predictive_rows) for a whole segment whose
+    /// residuals are all in the cache, into `out` (`decode_into`): column by column
+    /// instead of row by row, four columns of one predictor at a time (four
+    /// independent chains of additions). Each value is the same binary32 operations
+    /// on the same operands as in the row loop, so the output is the same bits.
+    fn rebuild_columns(&self, plan: &SegmentPlan<'_>, pp: &PredictivePlan<'_>, pose: &mut [f32], out: &mut [f32]) -> bool {
+        let h = &self.header;
+        let (m, f, rows) = (pose.len(), h.fdf as usize, plan.rows);
+        if rows == 0 {
+            return true;
+        }
+        let out = &mut out[..rows * m];
+        // The DOFs outside the mask keep their value (`src_map` puts them past the
+        // coded columns).
+        let coded = h.coded_dofs();
+        for (k, _) in self.src_map.iter().enumerate().filter(|(_, &at)| at as usize >= coded) {
+            let v = pose[k];
+            out.iter_mut().skip(k).step_by(m).for_each(|o| *o = v);
+        }
+        let floats = &plan.data[..4 * rows * f];
+        for (i, &k) in h.column_order[..f].iter().enumerate() {
+            let k = k as usize;
+            let mut v = pose[k];
+            for (o, b) in out.iter_mut().skip(k).step_by(m).zip(floats[4 * i..].chunks_exact(4).step_by(f)) {
+                v += f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+                *o = v;
+            }
+            pose[k] = v;
+        }
+        // Mode 2's cache holds slot `s`'s residual of row `t` at `t * c + s`; mode 3's
+        // is column by column, in column order.
+        let c = pp.columns.len();
+        let mut column_of = vec![0; c];
+        for (j, &s) in pp.slots.iter().enumerate() {
+            column_of[s] = j;
+        }
+        let mut slot = 0;
+        for (group, predictor) in pp.groups.iter().zip([Predictor::Previous, Predictor::HalfSlope, Predictor::Slope]) {
+            let mut fours = group.chunks_exact(4);
+            for four in &mut fours {
+                let four: &[(u16, f32); 4] = four.try_into().expect("four columns");
+                self.rebuild_predicted(pp, predictor, four, core::array::from_fn(|i| slot + i), &column_of, rows, pose, out);
+                slot += 4;
+            }
+            for one in fours.remainder() {
+                self.rebuild_predicted(pp, predictor, core::array::from_ref(one), [slot], &column_of, rows, pose, out);
+                slot += 1;
+            }
+        }
+        h.column_order.iter().all(|&k| pose[k as usize].is_finite())
+    }
+
+    /// [`rebuild_lanes`] for the predicted columns in `slots`, with the prediction
+    /// and the cache's layout chosen once, not per value.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn rebuild_predicted<const N: usize>(
+        &self,
+        pp: &PredictivePlan<'_>,
+        predictor: Predictor,
+        cols: &[(u16, f32); N],
+        slots: [usize; N],
+        column_of: &[usize],
+        rows: usize,
+        pose: &mut [f32],
+        out: &mut [f32],
+    ) {
+        fn with<const N: usize>(
+            predictor: Predictor,
+            cols: &[(u16, f32); N],
+            q: impl FnMut(usize, usize) -> i32,
+            rows: usize,
+            pose: &mut [f32],
+            out: &mut [f32],
+        ) {
+            match predictor {
+                Predictor::Previous => rebuild_lanes(|p1, _| p1, cols, q, rows, pose, out),
+                Predictor::HalfSlope => rebuild_lanes(|p1, p2| Predictor::HalfSlope.predict(p1, p2), cols, q, rows, pose, out),
+                Predictor::Slope => rebuild_lanes(|p1, p2| Predictor::Slope.predict(p1, p2), cols, q, rows, pose, out),
+            }
+        }
+        match pp.coder {
+            ResidualCoder::Rans => {
+                let c = pp.columns.len();
+                let q = &self.residuals[..rows * c];
+                with(predictor, cols, |i, t| q[t * c + slots[i]], rows, pose, out)
+            }
+            ResidualCoder::Prefix => {
+                let lanes = slots.map(|s| self.prefix_cache.column(column_of[s]));
+                match predictor {
+                    Predictor::Previous => rebuild_escaped(|p1, _| p1, cols, lanes, rows, pose, out),
+                    Predictor::HalfSlope => rebuild_escaped(|p1, p2| Predictor::HalfSlope.predict(p1, p2), cols, lanes, rows, pose, out),
+                    Predictor::Slope => rebuild_escaped(|p1, p2| Predictor::Slope.predict(p1, p2), cols, lanes, rows, pose, out),
+                }
+            }
+        }
     }
 
     /// Copy `pose` into the column-order state of the SIMD kernels.
@@ -1269,6 +1403,94 @@ impl Body {
             rows.put(r, pose);
         }
         cols.iter().all(|&c| pose[c as usize].is_finite())
+    }
+}
+
+/// What [`Body::run_predictive_rows`] reads the rows past the residual cache with.
+enum Rest<'a> {
+    Rans(RowDecoder<'a>),
+    Prefix(PrefixRows<'a>, &'a mut Vec<Cursor>),
+}
+
+/// [`rebuild_lanes`] from mode 3's cache: the rows between escapes (of any of the
+/// `N` columns) in a loop that reads one byte per residual, with one bounds check
+/// per row; each escape's row apart.
+#[inline(always)]
+fn rebuild_escaped<const N: usize>(
+    predict: impl Fn(f32, f32) -> f32 + Copy,
+    cols: &[(u16, f32); N],
+    lanes: [CachedColumn<'_>; N],
+    rows: usize,
+    pose: &mut [f32],
+    out: &mut [f32],
+) {
+    let m = pose.len();
+    let ks = cols.map(|(k, _)| k as usize);
+    let steps = cols.map(|(_, step)| step);
+    assert!(ks.iter().all(|&k| k < m) && lanes.iter().all(|l| l.lane.len() >= rows) && out.len() >= rows * m);
+    // P2 := P1 at the segment's first row (spec 5.3.2).
+    let mut p1 = ks.map(|k| pose[k]);
+    let mut p2 = p1;
+    let mut next_escape = [0usize; N];
+    let mut from = 0;
+    loop {
+        let until = (0..N).map(|i| lanes[i].escapes.get(next_escape[i]).map_or(rows, |e| e.0 as usize)).min().unwrap_or(rows);
+        let q = lanes.map(|l| &l.lane[from..until]);
+        for (t, row) in (from..until).zip(out[from * m..until * m].chunks_exact_mut(m)) {
+            for i in 0..N {
+                let v = predict(p1[i], p2[i]) + q[i][t - from] as f32 * steps[i];
+                p2[i] = p1[i];
+                p1[i] = v;
+                row[ks[i]] = v;
+            }
+        }
+        if until == rows {
+            break;
+        }
+        let row = &mut out[until * m..(until + 1) * m];
+        for i in 0..N {
+            let r = lanes[i].residual(until, &mut next_escape[i]);
+            let v = predict(p1[i], p2[i]) + r as f32 * steps[i];
+            p2[i] = p1[i];
+            p1[i] = v;
+            row[ks[i]] = v;
+        }
+        from = until + 1;
+    }
+    for (k, v) in ks.into_iter().zip(p1) {
+        pose[k] = v;
+    }
+}
+
+/// `N` predicted columns of one predictor, every row of the segment into `out`
+/// (`M = pose.len()` values per row): column `i` is `(source DOF, step)`, its
+/// residual of row `t` is `q(i, t)` (called for the rows in order), and `pose` holds
+/// each column's value before the segment and gets its last.
+#[inline(always)]
+fn rebuild_lanes<const N: usize>(
+    predict: impl Fn(f32, f32) -> f32,
+    cols: &[(u16, f32); N],
+    mut q: impl FnMut(usize, usize) -> i32,
+    rows: usize,
+    pose: &mut [f32],
+    out: &mut [f32],
+) {
+    let m = pose.len();
+    let ks = cols.map(|(k, _)| k as usize);
+    let steps = cols.map(|(_, step)| step);
+    // P2 := P1 at the segment's first row (spec 5.3.2).
+    let mut p1 = ks.map(|k| pose[k]);
+    let mut p2 = p1;
+    for (t, row) in out.chunks_exact_mut(m).take(rows).enumerate() {
+        for i in 0..N {
+            let v = predict(p1[i], p2[i]) + q(i, t) as f32 * steps[i];
+            p2[i] = p1[i];
+            p1[i] = v;
+            row[ks[i]] = v;
+        }
+    }
+    for (k, v) in ks.into_iter().zip(p1) {
+        pose[k] = v;
     }
 }
 

@@ -33,7 +33,10 @@ pub struct Limits {
     /// Largest total a reader allocates for its own state and model in proportion to
     /// counts read from the file (the decoded frames apart: `max_decoded_bytes`),
     /// charged before each such allocation; `LIMIT_EXCEEDED` when a file would take
-    /// more.
+    /// more. (Not charged: what the process keeps for mode 3 under `std`, built once
+    /// per model and shared by every reader: at most 240 prefix codes and 240 window
+    /// tables, 8.6 MiB in all, a table only for a model some segment used on at least
+    /// 256 residuals.)
     pub max_alloc_bytes: u64,
 }
 

@@ -342,7 +342,7 @@ impl<'a> RowReader<'a> {
 mod tests {
     use super::*;
     use crate::predictive::{symbol_of, Predictor};
-    use crate::prefix::{check_prefix_stream, encode_prefix_stream, CodeSet};
+    use crate::prefix::{check_prefix_stream, encode_prefix_stream, CodeSet, PrefixCache};
     use proptest::prelude::*;
 
     const AT: u64 = 1000;
@@ -463,10 +463,18 @@ mod tests {
 
     fn reference(columns: &[ColumnCoding], rows: usize, stream: &[u8]) -> Outcome {
         let mut codes = CodeSet::default();
-        codes.prepare(columns);
-        let slots: Vec<usize> = (0..columns.len()).collect();
-        let (mut cache, mut resume) = (Vec::new(), Vec::new());
-        check_prefix_stream(columns, &codes, rows, stream, AT, &slots, columns.len(), &mut cache, rows, &mut resume).map(|()| cache).map_err(key)
+        codes.prepare(columns, rows);
+        let (mut cache, mut resume) = (PrefixCache::default(), Vec::new());
+        check_prefix_stream(columns, &codes, rows, stream, AT, &mut cache, rows, &mut resume).map_err(key)?;
+        // Row by row, as `decode_residuals` gives them.
+        let mut read = vec![0; columns.len()];
+        let mut out = Vec::with_capacity(rows * columns.len());
+        for t in 0..rows {
+            for (j, read) in read.iter_mut().enumerate() {
+                out.push(cache.column(j).residual(t, read));
+            }
+        }
+        Ok(out)
     }
 
     fn decoded(columns: &[ColumnCoding], rows: usize, stream: &[u8]) -> Outcome {

@@ -312,35 +312,245 @@ impl PrefixCode {
     }
 }
 
-/// The codes a reader has built, one per model in use (a decoder builds each at most
-/// once; model 0 has none).
+/// Bits of the stream a [`WindowTable`] entry stands for.
+const WINDOW_BITS: u32 = 11;
+/// Most residuals one window entry yields (a run of 16 zeros is one code).
+pub const WINDOW_RESIDUALS: usize = 16;
+/// A model's residuals a segment must hold before a decoder builds that model's
+/// [`WindowTable`]: one column of a few seconds of motion. A table is the process's
+/// and is built at most once, so a process holds at most 240 of them (8.4 MiB) however
+/// many files it decodes; below this, a column is read one item at a time.
+const WINDOW_MIN_RESIDUALS: usize = 256;
+/// Bytes of one [`WindowTable`].
+pub const WINDOW_TABLE_BYTES: u64 = (core::mem::size_of::<WindowEntry>() as u64) << WINDOW_BITS;
+
+/// What a [`WINDOW_BITS`]-bit window of a column's stream begins with: the
+/// residuals of the codes that lie wholly inside it, escapes excluded, up to
+/// [`WINDOW_RESIDUALS`] of them. `count == 0`: the first code is an escape or longer
+/// than the window, read one item at a time.
+#[derive(Clone, Copy, Default)]
+struct WindowEntry {
+    /// The residuals in row order, 0 after the last (and for runs), copied whole.
+    residuals: [i8; WINDOW_RESIDUALS],
+    /// Bits the codes take.
+    bits: u8,
+    /// Residuals they stand for.
+    count: u8,
+}
+
+/// A model's multi-residual decoding table: one look-up yields about four residuals
+/// of motion capture (docs/proposals/prefix-mode.md), against one per look-up of
+/// [`PrefixCode::decode`]. 36 KiB, built from the model's [`PrefixCode`], so a
+/// decoder builds one only for a model a segment uses on at least
+/// [`WINDOW_MIN_RESIDUALS`] residuals, and (under `std`) keeps it for the process.
+pub struct WindowTable {
+    entries: Box<[WindowEntry; 1 << WINDOW_BITS]>,
+}
+
+impl WindowTable {
+    /// The table of `code`'s model.
+    pub fn new(code: &PrefixCode) -> WindowTable {
+        // The first code of every window (symbol, length; length 0 where it is longer
+        // than the window).
+        let mut first = vec![(0u8, 0u8); 1 << WINDOW_BITS];
+        for s in 0..SYMBOLS {
+            let len = code.length(s);
+            if len <= WINDOW_BITS {
+                let lo = (code.code(s) << (WINDOW_BITS - len)) as usize;
+                first[lo..lo + (1 << (WINDOW_BITS - len))].fill((s as u8, len as u8));
+            }
+        }
+        let entries = vec![WindowEntry::default(); 1 << WINDOW_BITS].into_boxed_slice();
+        let mut entries: Box<[WindowEntry; 1 << WINDOW_BITS]> = entries.try_into().unwrap_or_else(|_| unreachable!("2^WINDOW_BITS entries"));
+        fill_windows(&first, &mut entries[..], 0, 0, WindowEntry::default());
+        WindowTable { entries }
+    }
+
+    /// Decode whole entries from `bits` while each fits before row `limit`, from row
+    /// `t`, writing their residuals to `lane` (which has [`WINDOW_RESIDUALS`] entries
+    /// of slack past `limit`). Returns the next row: `limit`, or where the next item
+    /// must be read alone (an escape, a long code, or an entry that would pass
+    /// `limit`).
+    #[inline(always)]
+    fn run_into(&self, bits: &mut BitBuffer<'_>, lane: &mut [i8], mut t: usize, limit: usize) -> usize {
+        loop {
+            if bits.have < WINDOW_BITS {
+                bits.refill();
+            }
+            let e = &self.entries[(bits.acc >> (64 - WINDOW_BITS)) as usize];
+            let n = e.count as usize;
+            if n == 0 || t + n > limit {
+                return t;
+            }
+            // All 16 copied (one move); the next entry overwrites those past `n`.
+            lane[t..t + WINDOW_RESIDUALS].copy_from_slice(&e.residuals);
+            bits.acc <<= e.bits;
+            bits.have -= e.bits as u32;
+            t += n;
+        }
+    }
+
+    /// [`run_into`](Self::run_into) past the cached rows: counting rows only, from row
+    /// `t`; returns the next row.
+    #[inline(always)]
+    fn run_count(&self, bits: &mut BitBuffer<'_>, mut t: usize, limit: usize) -> usize {
+        loop {
+            if bits.have < WINDOW_BITS {
+                bits.refill();
+            }
+            let e = &self.entries[(bits.acc >> (64 - WINDOW_BITS)) as usize];
+            let n = e.count as usize;
+            if n == 0 || t + n > limit {
+                return t;
+            }
+            bits.acc <<= e.bits;
+            bits.have -= e.bits as u32;
+            t += n;
+        }
+    }
+}
+
+/// Fill the block of windows that begin with the codes of `prefix` (which take `used`
+/// bits, and start at window `start`): each window gets `prefix` and as many codes
+/// after it as fit. Depth first, so each window is written once.
+fn fill_windows(first: &[(u8, u8)], entries: &mut [WindowEntry], start: usize, used: u32, prefix: WindowEntry) {
+    let mask = (1usize << WINDOW_BITS) - 1;
+    let end = start + (1usize << (WINDOW_BITS - used));
+    let mut w = start;
+    while w < end {
+        let (s, len) = first[(w << used) & mask];
+        let (s, len) = (s as usize, len as u32);
+        let is_escape = (DIRECT_RESIDUAL.len()..RESIDUAL_SYMBOLS).contains(&s);
+        let count = run_length(s).max(1);
+        if len == 0 || used + len > WINDOW_BITS || is_escape || prefix.count as usize + count > WINDOW_RESIDUALS {
+            entries[w] = prefix;
+            w += 1;
+            continue;
+        }
+        let mut next = prefix;
+        if s < DIRECT_RESIDUAL.len() {
+            next.residuals[next.count as usize] = DIRECT_RESIDUAL[s] as i8;
+        }
+        next.count += count as u8;
+        next.bits += len as u8;
+        fill_windows(first, entries, w, used + len, next);
+        w += 1 << (WINDOW_BITS - used - len);
+    }
+}
+
+/// The process's code of `model` (under `std` a client builds each of the 240 at
+/// most once, a few thousand instructions and 0.9 KiB each).
+#[cfg(feature = "std")]
+fn shared_code(model: u8) -> &'static PrefixCode {
+    use std::sync::OnceLock;
+    static CODES: [OnceLock<PrefixCode>; MODEL_COUNT - 1] = [const { OnceLock::new() }; MODEL_COUNT - 1];
+    CODES[model as usize - 1].get_or_init(|| PrefixCode::new(model))
+}
+
+/// The process's window table of `model`, built on first use if `build` (at most 240
+/// tables, whatever the process decodes).
+#[cfg(feature = "std")]
+fn shared_window(model: u8, build: bool) -> Option<&'static WindowTable> {
+    use std::sync::OnceLock;
+    static TABLES: [OnceLock<WindowTable>; MODEL_COUNT - 1] = [const { OnceLock::new() }; MODEL_COUNT - 1];
+    let slot = &TABLES[model as usize - 1];
+    if build {
+        Some(slot.get_or_init(|| WindowTable::new(shared_code(model))))
+    } else {
+        slot.get()
+    }
+}
+
+/// A code a [`CodeSet`] holds: the process's under `std`, else its own.
+#[cfg(feature = "std")]
+type HeldCode = &'static PrefixCode;
+#[cfg(not(feature = "std"))]
+type HeldCode = Box<PrefixCode>;
+
+fn hold_code(model: u8) -> HeldCode {
+    #[cfg(feature = "std")]
+    {
+        shared_code(model)
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        Box::new(PrefixCode::new(model))
+    }
+}
+
+/// The codes a reader uses, one per model in use (under `std` the process's, built
+/// once per process; else the reader's, built once per reader; model 0 has none), and
+/// the [`WindowTable`]s of the models a segment uses
+/// enough to be worth one.
 #[derive(Default)]
 pub struct CodeSet {
-    codes: Vec<Option<Box<PrefixCode>>>,
+    codes: Vec<Option<HeldCode>>,
+    /// Per model: its window table for the current segment, if it has one.
+    #[cfg(feature = "std")]
+    windows: Vec<Option<&'static WindowTable>>,
 }
 
 /// Bytes a [`CodeSet`] may take with every model built: what a decoder charges to its
-/// allocation limit before it reads a mode-3 segment.
-pub const CODE_SET_BYTES: u64 = (MODEL_COUNT as u64 - 1) * (core::mem::size_of::<PrefixCode>() as u64 + 16) + 16 * MODEL_COUNT as u64;
+/// allocation limit before it reads a mode-3 segment. (The window tables are the
+/// process's, not the decoder's: at most 240 × [`WINDOW_TABLE_BYTES`], 8.4 MiB.)
+pub const CODE_SET_BYTES: u64 = (MODEL_COUNT as u64 - 1) * (core::mem::size_of::<PrefixCode>() as u64 + 16) + 24 * MODEL_COUNT as u64;
 
 impl CodeSet {
-    /// Build the codes of every model `columns` use (once each).
-    pub fn prepare(&mut self, columns: &[ColumnCoding]) {
+    /// Build the codes of every model `columns` use (once each), for a segment of
+    /// `rows` rows; and pick the window tables of the models it uses on at least
+    /// [`WINDOW_MIN_RESIDUALS`] residuals (or whose table the process already has).
+    pub fn prepare(&mut self, columns: &[ColumnCoding], rows: usize) {
+        self.prepare_windows(columns, rows, WINDOW_MIN_RESIDUALS);
+    }
+
+    /// [`prepare`](Self::prepare) with the threshold for window tables (0: every
+    /// model in use gets one; `usize::MAX`: none does, not even a built one).
+    fn prepare_windows(&mut self, columns: &[ColumnCoding], rows: usize, min_residuals: usize) {
         if self.codes.is_empty() {
             self.codes.resize_with(MODEL_COUNT, || None);
         }
         for col in columns.iter().filter(|c| c.model != 0) {
             let slot = &mut self.codes[col.model as usize];
             if slot.is_none() {
-                *slot = Some(Box::new(PrefixCode::new(col.model)));
+                *slot = Some(hold_code(col.model));
             }
         }
+        #[cfg(feature = "std")]
+        {
+            self.windows.clear();
+            self.windows.resize(MODEL_COUNT, None);
+            let mut uses = [0usize; MODEL_COUNT];
+            for col in columns.iter().filter(|c| c.model != 0) {
+                uses[col.model as usize] += rows;
+            }
+            for (model, &n) in uses.iter().enumerate().filter(|(_, &n)| n > 0 && min_residuals != usize::MAX) {
+                self.windows[model] = shared_window(model as u8, n >= min_residuals);
+            }
+        }
+        #[cfg(not(feature = "std"))]
+        let _ = (rows, min_residuals);
     }
 
     /// The code of `model`, built by [`prepare`](Self::prepare).
     #[inline]
     pub fn get(&self, model: u8) -> &PrefixCode {
-        self.codes[model as usize].as_deref().expect("CodeSet::prepare built every model in use")
+        #[cfg_attr(feature = "std", allow(clippy::needless_option_as_deref))]
+        let code = self.codes[model as usize].as_deref();
+        code.expect("CodeSet::prepare built every model in use")
+    }
+
+    /// The window table `prepare` picked for `model`, if any.
+    #[inline]
+    fn window(&self, model: u8) -> Option<&WindowTable> {
+        #[cfg(feature = "std")]
+        {
+            self.windows.get(model as usize).copied().flatten()
+        }
+        #[cfg(not(feature = "std"))]
+        {
+            let _ = model;
+            None
+        }
     }
 }
 
@@ -452,12 +662,70 @@ fn read_item_at(code: &PrefixCode, stream: &[u8], bit: usize) -> Option<(Item, u
     (bits.pos() <= 8 * stream.len()).then_some((item, bits.pos()))
 }
 
+/// In a [`PrefixCache`] lane: the residual is the column's next escape.
+const ESCAPED: i8 = i8::MIN;
+
+/// The residuals of a mode-3 segment's first rows, as [`check_prefix_stream`] leaves
+/// them: column by column, one byte each (the direct residuals, spec 5.4's common
+/// case), with each escape's residual apart.
+#[derive(Default)]
+pub struct PrefixCache {
+    /// Per predicted column, in column order, its cached rows: the residual, or
+    /// `ESCAPED`.
+    lanes: Vec<i8>,
+    /// The `ESCAPED` entries' rows and residuals, column by column, in row order.
+    escapes: Vec<(u32, i32)>,
+    /// Where each column's escapes start in `escapes`, and their end.
+    escapes_from: Vec<usize>,
+    rows: usize,
+}
+
+/// Column `j` of a [`PrefixCache`]: its rows' residuals.
+#[derive(Clone, Copy)]
+pub struct CachedColumn<'a> {
+    /// Per row its residual, or `ESCAPED`.
+    pub lane: &'a [i8],
+    /// The rows of the escapes and their residuals, in row order.
+    pub escapes: &'a [(u32, i32)],
+}
+
+impl PrefixCache {
+    /// Bytes one cached residual may take: its byte, and 8 if it is an escape's.
+    pub const BYTES_PER_RESIDUAL: usize = 9;
+
+    /// Rows cached per column.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Predicted column `j`'s cached rows.
+    #[inline]
+    pub fn column(&self, j: usize) -> CachedColumn<'_> {
+        CachedColumn { lane: &self.lanes[j * self.rows..(j + 1) * self.rows], escapes: &self.escapes[self.escapes_from[j]..self.escapes_from[j + 1]] }
+    }
+}
+
+impl CachedColumn<'_> {
+    /// The residual of row `t`; `next_escape` is how many of the column's escapes the
+    /// rows before `t` hold (the caller reads the rows in order, from 0).
+    #[inline(always)]
+    pub fn residual(&self, t: usize, next_escape: &mut usize) -> i32 {
+        let q = self.lane[t];
+        if q != ESCAPED {
+            q as i32
+        } else {
+            *next_escape += 1;
+            self.escapes[*next_escape - 1].1
+        }
+    }
+}
+
 /// Check a mode-3 stream whole (spec 5.4.4: [R-PFX-2] to [R-PFX-4]), reading each
 /// coded column in turn. `stream` runs to the payload's end and starts at absolute
-/// offset `at`. The first `cache_rows` rows' residuals are left in `cache` (cleared
-/// first; row by row, predicted column `j` at `slots[j]`, `row_len` entries per row,
-/// 0 at model-0 columns); `resume` gets each coded column's position at row
-/// `cache_rows`, where [`PrefixRows`] goes on. Memory: the cache and `O(columns)`.
+/// offset `at`. The first `cache_rows` rows' residuals are left in `cache` (0 in
+/// model-0 columns); `resume` gets each coded column's position at row `cache_rows`,
+/// where [`PrefixRows`] goes on. Memory: the cache (at most
+/// [`PrefixCache::BYTES_PER_RESIDUAL`] bytes per cached residual) and `O(columns)`.
 #[allow(clippy::too_many_arguments)]
 pub fn check_prefix_stream(
     columns: &[ColumnCoding],
@@ -465,15 +733,18 @@ pub fn check_prefix_stream(
     rows: usize,
     stream: &[u8],
     at: u64,
-    slots: &[usize],
-    row_len: usize,
-    cache: &mut Vec<i32>,
+    cache: &mut PrefixCache,
     cache_rows: usize,
     resume: &mut Vec<Cursor>,
 ) -> Result<(), SibError> {
     let cache_rows = cache_rows.min(rows);
-    cache.clear();
-    cache.resize(cache_rows * row_len, 0);
+    let PrefixCache { lanes, escapes, escapes_from, rows: cached } = cache;
+    *cached = cache_rows;
+    // The window copies reach 16 bytes past a column's rows.
+    lanes.clear();
+    lanes.resize(columns.len() * cache_rows + WINDOW_RESIDUALS, 0);
+    escapes.clear();
+    escapes_from.clear();
     resume.clear();
     let total = 8 * stream.len();
     let mut bits = BitBuffer::at(stream, 0);
@@ -489,21 +760,42 @@ pub fn check_prefix_stream(
         )
     };
     // Where the current column starts.
-    let mut resume_start = 0;
-    for (j, col) in columns.iter().enumerate().filter(|(_, c)| c.model != 0) {
+    let mut column_start = 0;
+    for (j, col) in columns.iter().enumerate() {
+        escapes_from.push(escapes.len());
+        // The column's rows, and the next columns' (written after it) as slack.
+        let lane = &mut lanes[j * cache_rows..];
+        if col.model == 0 {
+            // (The column before may have written its slack here.)
+            lane[..cache_rows].fill(0);
+            continue;
+        }
         let code = codes.get(col.model);
-        let slot = slots[j];
-        let mut t = 0usize;
-        // The cached rows: each residual stored (the cache is zero already). Past
-        // the stream's end the reader reads zeros, so running out ([R-PFX-3]) is
+        let window = codes.window(col.model);
+        // Past the stream's end the reader reads zeros, so running out ([R-PFX-3]) is
         // checked once per column, and before a run past the last row is reported
-        // (it may come from those zeros).
+        // (it may come from those zeros). Whole window entries never pass the cache's
+        // end or the last row, so the items read one at a time are where every fault
+        // is found.
         let mut fault = None;
+        let mut t = 0;
         while t < cache_rows {
+            if let Some(w) = window {
+                t = w.run_into(&mut bits, lane, t, cache_rows);
+                if t == cache_rows {
+                    break;
+                }
+            }
             let start = bits.pos();
             let item = bits.item(code);
             if item.zeros == 0 {
-                cache[t * row_len + slot] = item.q;
+                lane[t] = match i8::try_from(item.q) {
+                    Ok(q) if q != ESCAPED => q,
+                    _ => {
+                        escapes.push((t as u32, item.q));
+                        ESCAPED
+                    }
+                };
                 t += 1;
             } else {
                 let n = item.zeros as usize;
@@ -511,6 +803,7 @@ pub fn check_prefix_stream(
                     fault = Some((t, n, start));
                     break;
                 }
+                lane[t..(t + n).min(cache_rows)].fill(0);
                 t += n;
             }
         }
@@ -518,9 +811,14 @@ pub fn check_prefix_stream(
         // cache's end, or at the next item.
         resume.push(Cursor { bit: bits.pos(), pending_zeros: t.saturating_sub(cache_rows) as u32 });
         while t < rows && fault.is_none() {
+            if let Some(w) = window {
+                t = w.run_count(&mut bits, t, rows);
+                if t == rows {
+                    break;
+                }
+            }
             let start = bits.pos();
-            let item = bits.item(code);
-            let n = (item.zeros as usize).max(1);
+            let n = (bits.item(code).zeros as usize).max(1);
             if t + n > rows {
                 fault = Some((t, n, start));
             }
@@ -528,7 +826,7 @@ pub fn check_prefix_stream(
         }
         if bits.pos() > total {
             // The first item that needed a bit past the end: found again, rarely.
-            let mut again = BitBuffer::at(stream, resume_start);
+            let mut again = BitBuffer::at(stream, column_start);
             let mut t = 0;
             while again.pos() <= total {
                 let item = again.item(code);
@@ -542,8 +840,9 @@ pub fn check_prefix_stream(
         if let Some((t, n, start)) = fault {
             return Err(past_rows(t, n, j, start));
         }
-        resume_start = bits.pos();
+        column_start = bits.pos();
     }
+    escapes_from.push(escapes.len());
     // [R-PFX-4]: zero padding to the byte boundary, then nothing.
     let pad = (8 - bits.pos() % 8) % 8;
     bits.refill();
@@ -667,6 +966,75 @@ mod tests {
     #[test]
     fn code_lengths_match_the_spec_check_value() {
         assert_eq!(code_lengths_crc(), CODE_LENGTHS_CRC);
+    }
+
+    /// The window tables are a faster way to read the same items: with them and
+    /// without, `check_prefix_stream` leaves the same cache and positions, or fails
+    /// with the same error, on streams an encoder wrote and on the same streams
+    /// damaged (bit flips, cut short, lengthened), for caches that hold every row,
+    /// some rows, or one.
+    #[cfg(feature = "std")]
+    #[test]
+    fn window_tables_read_exactly_what_single_items_read() {
+        let mut seed = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let (c, rows) = (7usize, 300usize);
+        let mut compared = 0;
+        for round in 0..40 {
+            let columns: Vec<ColumnCoding> = (0..c)
+                .map(|j| ColumnCoding {
+                    step_code: 100,
+                    predictor: crate::predictive::Predictor::ALL[j % 3],
+                    model: if (j + round) % 5 == 4 { 0 } else { 1 + (next() % 240) as u8 },
+                })
+                .collect();
+            let mut q = vec![0i32; rows * c];
+            for (j, col) in columns.iter().enumerate().filter(|(_, col)| col.model != 0) {
+                let density = 1 + next() % 8;
+                for t in 0..rows {
+                    let r = next();
+                    if r % density == 0 {
+                        q[t * c + j] = if r % 23 == 0 { ((r >> 8) % (1 << 22)) as i32 - (1 << 21) } else { (r >> 8) as i32 % 31 - 15 };
+                    }
+                }
+                let _ = col;
+            }
+            let good = encode_prefix_stream(&columns, rows, &q).expect("encodable");
+            let mut streams = vec![good.clone(), good[..good.len() - 1].to_vec(), [&good[..], &[0]].concat()];
+            for _ in 0..12 {
+                let mut bad = good.clone();
+                let bit = (next() % (8 * bad.len() as u64)) as usize;
+                bad[bit / 8] ^= 0x80 >> (bit % 8);
+                streams.push(bad);
+            }
+            for stream in streams.iter().filter(|s| !s.is_empty()) {
+                for cache_rows in [rows, 97, 1] {
+                    let read = |min_residuals: usize| {
+                        let mut codes = CodeSet::default();
+                        codes.prepare_windows(&columns, rows, min_residuals);
+                        let (mut cache, mut resume) = (PrefixCache::default(), Vec::new());
+                        let r = check_prefix_stream(&columns, &codes, rows, stream, 1000, &mut cache, cache_rows, &mut resume);
+                        let mut got = Vec::new();
+                        if r.is_ok() {
+                            for j in 0..c {
+                                let mut read = 0;
+                                got.extend((0..cache.rows()).map(|t| cache.column(j).residual(t, &mut read)));
+                            }
+                        }
+                        (r.map_err(|e| (e.code, e.offset)), got, resume)
+                    };
+                    let (with, without) = (read(0), read(usize::MAX));
+                    assert!(with == without, "round {round}, cache of {cache_rows} rows: {:?} against {:?}", with.0, without.0);
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 40 * 15 * 3);
     }
 
     #[test]

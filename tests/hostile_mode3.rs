@@ -29,14 +29,20 @@ fn xorshift(mut seed: u64) -> impl FnMut() -> u64 {
     }
 }
 
-/// A two-segment mode-3 file whose segments overflow the residual cache: `c = m − F`
-/// predicted columns on varied models (some 0), residuals with runs of zeros of every
-/// length and escapes, `F` float columns whose values are `float_scale` times small
-/// integers. The second segment is anchored.
+/// A two-segment mode-3 file whose segments overflow the residual cache.
 fn two_pass_file(float_scale: f32) -> Vec<u8> {
-    let (m, f, rows) = (66usize, 2usize, 5000usize);
+    let rows = 5000;
+    assert!(4 * rows * 64 > RESIDUAL_CACHE_BYTES, "the segment must overflow the cache");
+    mode3_file(rows, float_scale)
+}
+
+/// A two-segment mode-3 file of `rows` rows per segment: `c = m − F` predicted
+/// columns on varied models (some 0) and all three predictors, residuals with runs of
+/// zeros of every length and escapes, `F` float columns whose values are
+/// `float_scale` times small integers. The second segment is anchored.
+fn mode3_file(rows: usize, float_scale: f32) -> Vec<u8> {
+    let (m, f) = (66usize, 2usize);
     let c = m - f;
-    assert!(4 * rows * c > RESIDUAL_CACHE_BYTES, "the segment must overflow the cache");
     let columns: Vec<ColumnCoding> = (0..c)
         .map(|j| ColumnCoding {
             step_code: 100 + (j % 50) as u8,
@@ -149,6 +155,66 @@ fn segments_past_the_residual_cache_decode_exactly_on_every_path() {
         let report = validate(&bytes);
         assert!(report.valid, "{}", report.to_text("two-pass mode 3"));
     }
+}
+
+/// Segments whose residuals all fit the cache go through `decode_into`'s column-by-
+/// column reconstruction (and, at 400 rows, the window tables; at 100 rows a model's
+/// columns may be read one item at a time): every path gives the model reader's
+/// frames bit for bit, with and without the overflow dry run.
+#[test]
+fn segments_in_the_cache_decode_exactly_on_every_path() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    for rows in [1, 5, 100, 400] {
+        for scale in [1.0f32, 1.0e35] {
+            let bytes = mode3_file(rows, scale);
+            let want = bits(&SibFile::read(&bytes, &Limits::default()).unwrap().frames());
+            let whole = bits(&decode(&bytes, DecoderOptions::default()).unwrap().frames);
+            assert!(whole == want, "decode differs from the model reader ({rows} rows, scale {scale})");
+            let mut out = vec![0f32; want.len()];
+            decode_into(&bytes, &mut out, DecoderOptions::default()).unwrap();
+            assert!(bits(&out) == want, "decode_into differs ({rows} rows, scale {scale})");
+            assert!(feed_frames(&bytes, 4096).unwrap() == want, "feed differs ({rows} rows, scale {scale})");
+            assert!(pull_frames(&bytes, 4096).unwrap() == want, "update differs ({rows} rows, scale {scale})");
+        }
+    }
+}
+
+/// Hostile bits inside a cached segment's stream: after each of many bit flips
+/// (CRC recomputed), `decode_into` (window tables, column-by-column reconstruction)
+/// gives the model reader's frames, or fails with its code and offset.
+#[test]
+fn flipped_stream_bits_in_the_cache_read_as_the_model_reads_them() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bytes = mode3_file(400, 1.0);
+    let first_segm = 8 + 12 + u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
+    let len = u32::from_le_bytes(bytes[first_segm..first_segm + 4].try_into().unwrap()) as usize;
+    // The stream is the payload's tail: flip bits in its last 3/4.
+    let (from, to) = (first_segm + 8 + len / 4, first_segm + 8 + len);
+    let mut next = xorshift(0x5DEE_CE66_D1CE_4E5B);
+    let (mut failed, mut decoded) = (0, 0);
+    for _ in 0..300 {
+        let mut bad = bytes.clone();
+        let at = from + (next() as usize) % (to - from);
+        bad[at] ^= 1 << (next() % 8);
+        let mut h = crc32fast::Hasher::new();
+        h.update(&bad[first_segm + 4..first_segm + 8 + len]);
+        bad[first_segm + 8 + len..first_segm + 12 + len].copy_from_slice(&h.finalize().to_le_bytes());
+        let model = SibFile::read(&bad, &Limits::default()).map(|f| bits(&f.frames()));
+        let mut out = vec![0f32; (1 + 2 * 400) * 66];
+        let got = decode_into(&bad, &mut out, DecoderOptions::default());
+        match (model, got) {
+            (Ok(want), Ok(_)) => {
+                assert!(bits(&out) == want, "flip at byte {at}: frames differ");
+                decoded += 1;
+            }
+            (Err(e), Err(sibap::DecodeIntoError::File(g))) => {
+                assert_eq!((g.code, g.offset), (e.code, e.offset), "flip at byte {at}");
+                failed += 1;
+            }
+            (m, g) => panic!("flip at byte {at}: the model reader gives {:?}, decode_into {:?}", m.map(|_| ()), g.map(|_| ())),
+        }
+    }
+    assert!(failed > 0 && decoded > 0, "both outcomes occur ({failed} failed, {decoded} decoded)");
 }
 
 /// A damaged stream past the cache fails with the same code and offset in every

@@ -5,6 +5,7 @@
 //! ```sh
 //! cargo build --release -p sibap-decode-cost
 //! valgrind --tool=callgrind --toggle-collect='*run_sib*' target/release/sibap-decode-cost FILE.sib 5
+//! valgrind --tool=callgrind --toggle-collect='*run_sib*' target/release/sibap-decode-cost --warm FILE.sib 5
 //! ```
 //!
 //! The `.sib` files come from `decode_cost prepare` (`crates/research/benches/callgrind.sh`
@@ -21,12 +22,23 @@ fn run_sib(bytes: &[u8], out: &mut [f32], reps: usize) {
     }
 }
 
+/// The `--warm` decode, outside `run_sib` so that callgrind does not count it.
+#[inline(never)]
+fn warm_up(bytes: &[u8], out: &mut [f32]) {
+    decode_into(black_box(bytes), out, DecoderOptions::default()).expect("valid SIB file");
+    out.fill(0.0);
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let (file, reps) = match &args[..] {
+    // `--warm`: one decode before `run_sib`, so that what a process builds once (mode
+    // 3's window tables) is not counted.
+    let warm = args.first().is_some_and(|a| a == "--warm");
+    let args = &args[warm as usize..];
+    let (file, reps) = match args {
         [file, reps] => (file, reps.parse::<usize>().expect("REPS is a count")),
         _ => {
-            eprintln!("usage: sibap-decode-cost FILE.sib REPS");
+            eprintln!("usage: sibap-decode-cost [--warm] FILE.sib REPS");
             std::process::exit(2)
         }
     };
@@ -34,6 +46,9 @@ fn main() {
     let h = read_header(&bytes, &Default::default()).expect("SIB header");
     let values = h.frame_count as usize * h.source_dofs as usize;
     let mut out = vec![0f32; values];
+    if warm {
+        warm_up(&bytes, &mut out);
+    }
     run_sib(&bytes, &mut out, reps);
     // FNV-1a of the output's bits: two builds decode alike when these agree.
     let hash = out.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| (h ^ v.to_bits() as u64).wrapping_mul(0x100_0000_01b3));

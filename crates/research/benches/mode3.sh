@@ -21,11 +21,14 @@ work=target/mode3
 mkdir -p "$work"
 have_valgrind=$(command -v valgrind >/dev/null && echo 1 || echo 0)
 
-# Instructions (Ir) `decode_into` takes per decoded value (5 decodes).
+# Instructions (Ir) `decode_into` takes per decoded value (5 decodes). With `--warm`
+# as $2, after one decode that is not counted: what a process that has decoded before
+# spends (mode 3's codes and window tables are built once per process).
 ir_per_value() {
-    local out="$work/callgrind.$(basename "$1").out"
+    local out="$work/callgrind.$(basename "$1")${2:-}.out"
+    # shellcheck disable=SC2086
     valgrind --tool=callgrind --callgrind-out-file="$out" --toggle-collect='*run_sib*' \
-        target/release/sibap-decode-cost "$1" 5 >"$out.txt" 2>/dev/null
+        target/release/sibap-decode-cost ${2:-} "$1" 5 >"$out.txt" 2>/dev/null
     local values ir
     values=$(sed -n 's/.*values=\([0-9]*\).*/\1/p' "$out.txt")
     ir=$(awk '/^(totals|summary):/ { print $2; exit }' "$out")
@@ -33,7 +36,7 @@ ir_per_value() {
 }
 
 printf '%-16s %9s %9s %7s' clip mode2 mode3 ratio
-[ "$have_valgrind" = 1 ] && printf ' %10s %10s' 'Ir/v m2' 'Ir/v m3'
+[ "$have_valgrind" = 1 ] && printf ' %10s %10s %10s' 'Ir/v m2' 'Ir/v m3' 'm3 warm'
 printf '\n'
 ratios=()
 for clip in "$@"; do
@@ -49,7 +52,8 @@ for clip in "$@"; do
     ratios+=("$r")
     printf '%-16s %9d %9d %7s' "$name" "$a" "$b" "$r"
     if [ "$have_valgrind" = 1 ]; then
-        printf ' %10s %10s' "$(ir_per_value "$work/$name.m2.sib")" "$(ir_per_value "$work/$name.m3.sib")"
+        printf ' %10s %10s %10s' "$(ir_per_value "$work/$name.m2.sib")" "$(ir_per_value "$work/$name.m3.sib")" \
+            "$(ir_per_value "$work/$name.m3.sib" --warm)"
     fi
     printf '\n'
 done
