@@ -437,7 +437,7 @@ struct Body {
     residuals: Vec<i32>,
     row: Vec<i32>,
     prev: Vec<f32>,
-    /// Mode 3: the prefix codes of the models in use (built once per decoder), each
+    /// Mode 3: the prefix codes of the models in use (the process's under `std`), each
     /// coded column's stream position after the cached rows (a pull run moves it on),
     /// and a copy a whole-segment run reads from (so an overflow dry run moves
     /// nothing).

@@ -36,7 +36,7 @@ pub struct Limits {
     /// more. (Not charged: what the process keeps for mode 3 under `std`, built once
     /// per model and shared by every reader: at most 240 prefix codes and 240 window
     /// tables, 8.6 MiB in all, a table only for a model some segment used on at least
-    /// 256 residuals.)
+    /// 64 residuals.)
     pub max_alloc_bytes: u64,
 }
 

@@ -198,6 +198,13 @@ const fn lengths_of(w: &[u64; SYMBOLS]) -> [u8; SYMBOLS] {
     lengths
 }
 
+/// The code lengths spec 5.4.3 gives any symbol weights: the Huffman build with the
+/// spec's tie rules, limited to 15 bits. [`CODE_LENGTHS`] is this of each model's
+/// weights (5.4.2); tools that study other weights call it (`sibap-research`).
+pub const fn code_lengths_of(weights: &[u64; SYMBOLS]) -> [u8; SYMBOLS] {
+    lengths_of(weights)
+}
+
 const fn build_code_lengths() -> [[u8; SYMBOLS]; MODEL_COUNT - 1] {
     let mut out = [[0u8; SYMBOLS]; MODEL_COUNT - 1];
     let mut id = 0;
@@ -317,22 +324,23 @@ const WINDOW_BITS: u32 = 11;
 /// Most residuals one window entry yields (a run of 16 zeros is one code).
 pub const WINDOW_RESIDUALS: usize = 16;
 /// A model's residuals a segment must hold before a decoder builds that model's
-/// [`WindowTable`]: one column of a few seconds of motion. A table is the process's
+/// [`WindowTable`]: half a second of one column at 120 fps. A table is the process's
 /// and is built at most once, so a process holds at most 240 of them (8.4 MiB) however
 /// many files it decodes; below this, a column is read one item at a time.
-const WINDOW_MIN_RESIDUALS: usize = 256;
+pub const WINDOW_MIN_RESIDUALS: usize = 64;
 /// Bytes of one [`WindowTable`].
 pub const WINDOW_TABLE_BYTES: u64 = (core::mem::size_of::<WindowEntry>() as u64) << WINDOW_BITS;
 
 /// What a [`WINDOW_BITS`]-bit window of a column's stream begins with: the
-/// residuals of the codes that lie wholly inside it, escapes excluded, up to
-/// [`WINDOW_RESIDUALS`] of them. `count == 0`: the first code is an escape or longer
-/// than the window, read one item at a time.
+/// residuals of the items that lie wholly inside it (an escape's code with its raw
+/// bits, when its residual fits a byte and is not `ESCAPED`), up to
+/// [`WINDOW_RESIDUALS`] of them. `count == 0`: the first item is read alone (a long
+/// code, an escape that does not fit).
 #[derive(Clone, Copy, Default)]
 struct WindowEntry {
     /// The residuals in row order, 0 after the last (and for runs), copied whole.
     residuals: [i8; WINDOW_RESIDUALS],
-    /// Bits the codes take.
+    /// Bits the items take.
     bits: u8,
     /// Residuals they stand for.
     count: u8,
@@ -369,8 +377,8 @@ impl WindowTable {
     /// Decode whole entries from `bits` while each fits before row `limit`, from row
     /// `t`, writing their residuals to `lane` (which has [`WINDOW_RESIDUALS`] entries
     /// of slack past `limit`). Returns the next row: `limit`, or where the next item
-    /// must be read alone (an escape, a long code, or an entry that would pass
-    /// `limit`).
+    /// must be read alone (a long code, an escape the window does not hold, or an
+    /// entry that would pass `limit`).
     #[inline(always)]
     fn run_into(&self, bits: &mut BitBuffer<'_>, lane: &mut [i8], mut t: usize, limit: usize) -> usize {
         loop {
@@ -411,30 +419,62 @@ impl WindowTable {
 }
 
 /// Fill the block of windows that begin with the codes of `prefix` (which take `used`
-/// bits, and start at window `start`): each window gets `prefix` and as many codes
-/// after it as fit. Depth first, so each window is written once.
+/// bits, and start at window `start`): each window gets `prefix` and as many items
+/// after it as fit, an escape with its raw bits when its residual fits a byte (and is
+/// not `ESCAPED`). Depth first, each window written once, and by spans: the windows
+/// that begin with one code are one aligned span, and, the code being canonical
+/// (shorter codes first), the codes longer than what is left of the window take the
+/// block's last windows, one span.
 fn fill_windows(first: &[(u8, u8)], entries: &mut [WindowEntry], start: usize, used: u32, prefix: WindowEntry) {
     let mask = (1usize << WINDOW_BITS) - 1;
-    let end = start + (1usize << (WINDOW_BITS - used));
+    let left = WINDOW_BITS - used;
+    let end = start + (1usize << left);
     let mut w = start;
     while w < end {
         let (s, len) = first[(w << used) & mask];
         let (s, len) = (s as usize, len as u32);
-        let is_escape = (DIRECT_RESIDUAL.len()..RESIDUAL_SYMBOLS).contains(&s);
+        if len == 0 || len > left {
+            entries[w..end].fill(prefix);
+            return;
+        }
+        let span = 1usize << (left - len);
+        let raw_bits = if (DIRECT_RESIDUAL.len()..RESIDUAL_SYMBOLS).contains(&s) { 4 + (s as u32 - 31) / 2 } else { 0 };
         let count = run_length(s).max(1);
-        if len == 0 || used + len > WINDOW_BITS || is_escape || prefix.count as usize + count > WINDOW_RESIDUALS {
-            entries[w] = prefix;
-            w += 1;
+        if len + raw_bits > left || prefix.count as usize + count > WINDOW_RESIDUALS {
+            entries[w..w + span].fill(prefix);
+            w += span;
             continue;
         }
-        let mut next = prefix;
-        if s < DIRECT_RESIDUAL.len() {
-            next.residuals[next.count as usize] = DIRECT_RESIDUAL[s] as i8;
+        if raw_bits == 0 {
+            let mut next = prefix;
+            if s < RESIDUAL_SYMBOLS {
+                next.residuals[next.count as usize] = DIRECT_RESIDUAL[s] as i8;
+            }
+            next.count += count as u8;
+            next.bits += len as u8;
+            fill_windows(first, entries, w, used + len, next);
+            w += span;
+            continue;
         }
-        next.count += count as u8;
-        next.bits += len as u8;
-        fill_windows(first, entries, w, used + len, next);
-        w += 1 << (WINDOW_BITS - used - len);
+        // An escape: one sub-block per value of its raw bits.
+        let sub = span >> raw_bits;
+        for raw in 0..1u32 << raw_bits {
+            let at = w + raw as usize * sub;
+            let mut next = prefix;
+            if s < RESIDUAL_SYMBOLS {
+                match i8::try_from(residual_of(s, raw)) {
+                    Ok(q) if q != ESCAPED => next.residuals[next.count as usize] = q,
+                    _ => {
+                        entries[at..at + sub].fill(prefix);
+                        continue;
+                    }
+                }
+            }
+            next.count += count as u8;
+            next.bits += (len + raw_bits) as u8;
+            fill_windows(first, entries, at, used + len + raw_bits, next);
+        }
+        w += span;
     }
 }
 
@@ -999,7 +1039,13 @@ mod tests {
                 for t in 0..rows {
                     let r = next();
                     if r % density == 0 {
-                        q[t * c + j] = if r % 23 == 0 { ((r >> 8) % (1 << 22)) as i32 - (1 << 21) } else { (r >> 8) as i32 % 31 - 15 };
+                        // Large escapes, escapes a byte holds (16..=200 either way), direct.
+                        q[t * c + j] = match r % 23 {
+                            0 => ((r >> 8) % (1 << 22)) as i32 - (1 << 21),
+                            1..=4 => ((r >> 8) % 185) as i32 + 16,
+                            5..=8 => -(((r >> 8) % 185) as i32 + 16),
+                            _ => (r >> 8) as i32 % 31 - 15,
+                        };
                     }
                 }
                 let _ = col;
@@ -1035,6 +1081,44 @@ mod tests {
             }
         }
         assert_eq!(compared, 40 * 15 * 3);
+    }
+
+    /// Every entry of every model's window table is what reading the window's items
+    /// one by one gives: codes in order while each (with an escape's raw bits) lies
+    /// inside the 11 bits, its residual fits a byte and is not `ESCAPED`, and the
+    /// entry holds at most 16 residuals.
+    #[test]
+    fn window_tables_are_the_items_each_window_begins_with() {
+        for model in 1..MODEL_COUNT as u8 {
+            let code = PrefixCode::new(model);
+            let table = WindowTable::new(&code);
+            for w in 0..1u32 << WINDOW_BITS {
+                let mut want = WindowEntry::default();
+                let mut used = 0;
+                loop {
+                    // The window's bits after `used`, first bit highest, zeros after.
+                    let rest = (w << used) & ((1 << WINDOW_BITS) - 1);
+                    let (s, len) = code.decode(rest << (MAX_CODE_BITS - WINDOW_BITS));
+                    let raw_bits = if (31..RESIDUAL_SYMBOLS).contains(&s) { 4 + (s as u32 - 31) / 2 } else { 0 };
+                    let n = run_length(s).max(1);
+                    if used + len + raw_bits > WINDOW_BITS || want.count as usize + n > WINDOW_RESIDUALS {
+                        break;
+                    }
+                    if s < RESIDUAL_SYMBOLS {
+                        let raw = (rest >> (WINDOW_BITS - len - raw_bits)) & ((1 << raw_bits) - 1);
+                        match i8::try_from(residual_of(s, raw)) {
+                            Ok(q) if q != ESCAPED => want.residuals[want.count as usize] = q,
+                            _ => break,
+                        }
+                    }
+                    want.count += n as u8;
+                    used += len + raw_bits;
+                }
+                want.bits = used as u8;
+                let got = &table.entries[w as usize];
+                assert_eq!((got.count, got.bits, got.residuals), (want.count, want.bits, want.residuals), "model {model}, window {w:011b}");
+            }
+        }
     }
 
     #[test]

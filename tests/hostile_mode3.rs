@@ -59,7 +59,13 @@ fn mode3_file(rows: usize, float_scale: f32) -> Vec<u8> {
             t += (next() % 41) as usize;
             if t < rows {
                 let r = next();
-                residuals[t * c + j] = if r % 9 == 0 { ((r >> 8) % (1 << 20)) as i32 - (1 << 19) } else { (r >> 8) as i32 % 31 - 15 };
+                // Escapes past a byte, escapes within one (16..=200 either way), direct.
+                residuals[t * c + j] = match r % 9 {
+                    0 => ((r >> 8) % (1 << 20)) as i32 - (1 << 19),
+                    1 => ((r >> 8) % 185) as i32 + 16,
+                    2 => -(((r >> 8) % 185) as i32 + 16),
+                    _ => (r >> 8) as i32 % 31 - 15,
+                };
                 t += 1;
             }
         }

@@ -195,93 +195,10 @@ pub fn symbol_weights_integer(id: u8) -> [u64; SYMBOLS] {
     e.map(|x| (x as u64).max(1))
 }
 
-/// Depth of every leaf in the Huffman tree of `weight`: the two lightest nodes are
-/// merged first, a leaf before a merged node of the same weight, leaves of the same
-/// weight by symbol. Two queues (the leaves sorted once, the merged nodes in the order
-/// they are made, which is also by weight): no allocation, a few thousand
-/// instructions.
-fn huffman_depths(weight: &[u64; SYMBOLS]) -> [u32; SYMBOLS] {
-    const NODES: usize = 2 * SYMBOLS - 1;
-    let mut leaves: [usize; SYMBOLS] = std::array::from_fn(|s| s);
-    leaves.sort_unstable_by_key(|&s| (weight[s], s));
-    // Nodes 0..SYMBOLS are the leaves (by symbol), then the merged ones.
-    let mut w = [0u64; NODES];
-    w[..SYMBOLS].copy_from_slice(weight);
-    let mut parent = [0usize; NODES];
-    let (mut next_leaf, mut next_merged, mut made) = (0, SYMBOLS, SYMBOLS);
-    let lightest = |w: &[u64; NODES], next_leaf: &mut usize, next_merged: &mut usize, made: usize| {
-        let leaf = (*next_leaf < SYMBOLS).then(|| leaves[*next_leaf]);
-        let merged = (*next_merged < made).then_some(*next_merged);
-        match (leaf, merged) {
-            (Some(l), Some(m)) if w[m] < w[l] => {
-                *next_merged += 1;
-                m
-            }
-            (Some(l), _) => {
-                *next_leaf += 1;
-                l
-            }
-            (None, Some(m)) => {
-                *next_merged += 1;
-                m
-            }
-            (None, None) => unreachable!("two nodes are left while merging"),
-        }
-    };
-    while made < NODES {
-        let a = lightest(&w, &mut next_leaf, &mut next_merged, made);
-        let b = lightest(&w, &mut next_leaf, &mut next_merged, made);
-        w[made] = w[a] + w[b];
-        parent[a] = made;
-        parent[b] = made;
-        made += 1;
-    }
-    // Parents come after their children: depths from the root down.
-    let mut node_depth = [0u32; NODES];
-    for n in (0..NODES - 1).rev() {
-        node_depth[n] = node_depth[parent[n]] + 1;
-    }
-    std::array::from_fn(|s| node_depth[s])
-}
-
-/// Code lengths of model `id` (1..=240): Huffman on [`symbol_weights_integer`] (ties: lower
-/// weight first, then leaves before merged nodes, then lower symbol), then limited to
-/// [`MAX_CODE_BITS`] by the length-count adjustment of JPEG (ITU T.81 Annex K.3) and
-/// given back to the symbols in order of decreasing weight (ties: lower symbol).
+/// Code lengths of model `id` (1..=240): the format crate's (`sibap::prefix`, spec
+/// 5.4.3: Huffman on [`symbol_weights_integer`], limited to [`MAX_CODE_BITS`]).
 pub fn code_lengths(id: u8) -> [u8; SYMBOLS] {
-    code_lengths_of(&symbol_weights_integer(id))
-}
-
-/// [`code_lengths`] of any weights.
-fn code_lengths_of(freq: &[u64; SYMBOLS]) -> [u8; SYMBOLS] {
-    let depth = huffman_depths(freq);
-    let mut bits = [0u32; 64];
-    for &d in &depth {
-        bits[d as usize] += 1;
-    }
-    let limit = MAX_CODE_BITS as usize;
-    for i in (limit + 1..64).rev() {
-        while bits[i] > 0 {
-            let mut j = i - 2;
-            while bits[j] == 0 {
-                j -= 1;
-            }
-            bits[i] -= 2;
-            bits[i - 1] += 1;
-            bits[j + 1] += 2;
-            bits[j] -= 1;
-        }
-    }
-    let mut by_frequency: [usize; SYMBOLS] = std::array::from_fn(|s| s);
-    by_frequency.sort_unstable_by_key(|&s| (std::cmp::Reverse(freq[s]), s));
-    let mut lengths = [0u8; SYMBOLS];
-    let mut next = by_frequency.into_iter();
-    for (len, &n) in bits.iter().enumerate().take(limit + 1) {
-        for _ in 0..n {
-            lengths[next.next().expect("as many lengths as symbols")] = len as u8;
-        }
-    }
-    lengths
+    sibap::prefix::CODE_LENGTHS[id as usize - 1]
 }
 
 impl PrefixCode {
@@ -887,7 +804,7 @@ mod tests {
                 let (x, y) = (a[s] as f64, b[s] as f64);
                 assert!((x - y).abs() <= 1e-6 * x.max(y) + 16.0, "model {id} symbol {s}: {x} vs {y}");
             }
-            if code_lengths_of(&a) != code_lengths_of(&b) {
+            if sibap::prefix::code_lengths_of(&a) != sibap::prefix::code_lengths_of(&b) {
                 differ.push(id);
             }
         }
@@ -958,37 +875,6 @@ mod tests {
             e.bits = used as u8;
         }
         window
-    }
-
-    /// Huffman the straightforward way: sort every node, merge the two lightest.
-    fn reference_huffman_depths(weight: &[u64; SYMBOLS]) -> [u32; SYMBOLS] {
-        let mut nodes: Vec<(u64, usize, Vec<usize>)> = (0..SYMBOLS).map(|s| (weight[s], s, vec![s])).collect();
-        let mut depth = [0u32; SYMBOLS];
-        let mut order = SYMBOLS;
-        while nodes.len() > 1 {
-            nodes.sort_by_key(|n| std::cmp::Reverse((n.0, n.1)));
-            let (a, b) = (nodes.pop().expect("two"), nodes.pop().expect("two"));
-            a.2.iter().chain(&b.2).for_each(|&s| depth[s] += 1);
-            nodes.push((a.0 + b.0, order, [a.2, b.2].concat()));
-            order += 1;
-        }
-        depth
-    }
-
-    #[test]
-    fn huffman_depths_equal_the_reference() {
-        for id in 1..=240u8 {
-            let w = symbol_weights_integer(id);
-            assert_eq!(huffman_depths(&w), reference_huffman_depths(&w), "model {id}");
-        }
-    }
-
-    proptest::proptest! {
-        #[test]
-        fn huffman_depths_equal_the_reference_on_any_weights(w in proptest::collection::vec(1u64..50, SYMBOLS)) {
-            let w: [u64; SYMBOLS] = w.try_into().expect("SYMBOLS weights");
-            proptest::prop_assert_eq!(huffman_depths(&w), reference_huffman_depths(&w));
-        }
     }
 
     #[test]
