@@ -1156,7 +1156,7 @@ impl Body {
                 (Rest::Rans(_), true) => &self.residuals[at_row * c..(at_row + 1) * c],
                 (Rest::Prefix(..), true) => {
                     for (j, (&s, read)) in pp.slots.iter().zip(self.prefix_escapes_read.iter_mut()).enumerate() {
-                        row[s] = self.prefix_cache.column(j).residual(at_row, read);
+                        row[s] = self.prefix_cache.residual(j, at_row, read);
                     }
                     &row[..]
                 }

@@ -107,13 +107,28 @@ fn lengths_of(w: &[u128; SYMBOLS]) -> [u8; SYMBOLS] {
 
 /// A canonical code (5.4.3 step 4) in the form a bit-at-a-time reader needs: how many
 /// codes each length has, and the symbols in canonical order (by length, then symbol).
+#[derive(Clone)]
 struct Code {
     count: [u16; MAX_LEN + 1],
     symbols: [u8; SYMBOLS],
 }
 
 impl Code {
+    /// The code of model `id`. Under `std` each is built once per process: the build
+    /// (weights, Huffman) costs this reader more than reading a short segment, and the
+    /// fuzz targets run it on every input.
     fn of(id: u8) -> Code {
+        #[cfg(feature = "std")]
+        {
+            use std::sync::OnceLock;
+            static CODES: [OnceLock<Code>; MODEL_COUNT - 1] = [const { OnceLock::new() }; MODEL_COUNT - 1];
+            CODES[id as usize - 1].get_or_init(|| Code::build(id)).clone()
+        }
+        #[cfg(not(feature = "std"))]
+        Code::build(id)
+    }
+
+    fn build(id: u8) -> Code {
         let lengths = lengths_of(&weights(id));
         let mut count = [0u16; MAX_LEN + 1];
         for &l in &lengths {

@@ -738,6 +738,19 @@ impl PrefixCache {
         self.rows
     }
 
+    /// [`CachedColumn::residual`] of predicted column `j`, for a reader that takes
+    /// one row of every column at a time.
+    #[inline(always)]
+    pub fn residual(&self, j: usize, t: usize, next_escape: &mut usize) -> i32 {
+        let q = self.lanes[j * self.rows + t];
+        if q != ESCAPED {
+            q as i32
+        } else {
+            *next_escape += 1;
+            self.escapes[self.escapes_from[j] + *next_escape - 1].1
+        }
+    }
+
     /// Predicted column `j`'s cached rows.
     #[inline]
     pub fn column(&self, j: usize) -> CachedColumn<'_> {
