@@ -1437,11 +1437,13 @@ fn rebuild_escaped<const N: usize>(
         let until = (0..N).map(|i| lanes[i].escapes.get(next_escape[i]).map_or(rows, |e| e.0 as usize)).min().unwrap_or(rows);
         let q = lanes.map(|l| &l.lane[from..until]);
         for (t, row) in (from..until).zip(out[from * m..until * m].chunks_exact_mut(m)) {
+            // Whole arrays, so that the N lanes may share vector instructions.
+            let r: [f32; N] = core::array::from_fn(|i| q[i][t - from] as f32);
+            let v: [f32; N] = core::array::from_fn(|i| predict(p1[i], p2[i]) + r[i] * steps[i]);
+            p2 = p1;
+            p1 = v;
             for i in 0..N {
-                let v = predict(p1[i], p2[i]) + q[i][t - from] as f32 * steps[i];
-                p2[i] = p1[i];
-                p1[i] = v;
-                row[ks[i]] = v;
+                row[ks[i]] = v[i];
             }
         }
         if until == rows {
@@ -1482,11 +1484,13 @@ fn rebuild_lanes<const N: usize>(
     let mut p1 = ks.map(|k| pose[k]);
     let mut p2 = p1;
     for (t, row) in out.chunks_exact_mut(m).take(rows).enumerate() {
+        // Whole arrays, so that the N lanes may share vector instructions.
+        let r: [f32; N] = core::array::from_fn(|i| q(i, t) as f32);
+        let v: [f32; N] = core::array::from_fn(|i| predict(p1[i], p2[i]) + r[i] * steps[i]);
+        p2 = p1;
+        p1 = v;
         for i in 0..N {
-            let v = predict(p1[i], p2[i]) + q(i, t) as f32 * steps[i];
-            p2[i] = p1[i];
-            p1[i] = v;
-            row[ks[i]] = v;
+            row[ks[i]] = v[i];
         }
     }
     for (k, v) in ks.into_iter().zip(p1) {

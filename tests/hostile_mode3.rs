@@ -33,14 +33,15 @@ fn xorshift(mut seed: u64) -> impl FnMut() -> u64 {
 fn two_pass_file(float_scale: f32) -> Vec<u8> {
     let rows = 5000;
     assert!(4 * rows * 64 > RESIDUAL_CACHE_BYTES, "the segment must overflow the cache");
-    mode3_file(rows, float_scale)
+    mode3_file(rows, float_scale, ResidualCoder::Prefix)
 }
 
 /// A two-segment mode-3 file of `rows` rows per segment: `c = m − F` predicted
 /// columns on varied models (some 0) and all three predictors, residuals with runs of
 /// zeros of every length and escapes, `F` float columns whose values are
-/// `float_scale` times small integers. The second segment is anchored.
-fn mode3_file(rows: usize, float_scale: f32) -> Vec<u8> {
+/// `float_scale` times small integers. The second segment is anchored. (`coder`
+/// Rans: the same residuals in mode 2.)
+fn mode3_file(rows: usize, float_scale: f32, coder: ResidualCoder) -> Vec<u8> {
     let (m, f) = (66usize, 2usize);
     let c = m - f;
     let columns: Vec<ColumnCoding> = (0..c)
@@ -91,7 +92,7 @@ fn mode3_file(rows: usize, float_scale: f32) -> Vec<u8> {
         rows: rows as u16,
         anchor,
         table: vec![],
-        body: SegmentBody::Predictive { columns: columns.clone(), floats: floats.clone(), residuals: residuals.clone(), coder: ResidualCoder::Prefix },
+        body: SegmentBody::Predictive { columns: columns.clone(), floats: floats.clone(), residuals: residuals.clone(), coder },
     };
     let file = SibFile { header, skeleton: None, segments: vec![seg(1, None), seg(1 + rows as u32, Some(vec![0.5; m]))], ancillary: vec![] };
     file.write().expect("valid")
@@ -166,21 +167,22 @@ fn segments_past_the_residual_cache_decode_exactly_on_every_path() {
 /// Segments whose residuals all fit the cache go through `decode_into`'s column-by-
 /// column reconstruction (and, at 400 rows, the window tables; at 100 rows a model's
 /// columns may be read one item at a time): every path gives the model reader's
-/// frames bit for bit, with and without the overflow dry run.
+/// frames bit for bit, with and without the overflow dry run. Mode 2 shares the
+/// column-by-column path, so its segments are checked the same way.
 #[test]
 fn segments_in_the_cache_decode_exactly_on_every_path() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    for rows in [1, 5, 100, 400] {
+    for (rows, coder) in [1, 5, 100, 400].into_iter().flat_map(|r| [(r, ResidualCoder::Prefix), (r, ResidualCoder::Rans)]) {
         for scale in [1.0f32, 1.0e35] {
-            let bytes = mode3_file(rows, scale);
+            let bytes = mode3_file(rows, scale, coder);
             let want = bits(&SibFile::read(&bytes, &Limits::default()).unwrap().frames());
             let whole = bits(&decode(&bytes, DecoderOptions::default()).unwrap().frames);
-            assert!(whole == want, "decode differs from the model reader ({rows} rows, scale {scale})");
+            assert!(whole == want, "decode differs from the model reader ({rows} rows, scale {scale}, {coder:?})");
             let mut out = vec![0f32; want.len()];
             decode_into(&bytes, &mut out, DecoderOptions::default()).unwrap();
-            assert!(bits(&out) == want, "decode_into differs ({rows} rows, scale {scale})");
-            assert!(feed_frames(&bytes, 4096).unwrap() == want, "feed differs ({rows} rows, scale {scale})");
-            assert!(pull_frames(&bytes, 4096).unwrap() == want, "update differs ({rows} rows, scale {scale})");
+            assert!(bits(&out) == want, "decode_into differs ({rows} rows, scale {scale}, {coder:?})");
+            assert!(feed_frames(&bytes, 4096).unwrap() == want, "feed differs ({rows} rows, scale {scale}, {coder:?})");
+            assert!(pull_frames(&bytes, 4096).unwrap() == want, "update differs ({rows} rows, scale {scale}, {coder:?})");
         }
     }
 }
@@ -191,7 +193,7 @@ fn segments_in_the_cache_decode_exactly_on_every_path() {
 #[test]
 fn flipped_stream_bits_in_the_cache_read_as_the_model_reads_them() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let bytes = mode3_file(400, 1.0);
+    let bytes = mode3_file(400, 1.0, ResidualCoder::Prefix);
     let first_segm = 8 + 12 + u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
     let len = u32::from_le_bytes(bytes[first_segm..first_segm + 4].try_into().unwrap()) as usize;
     // The stream is the payload's tail: flip bits in its last 3/4.
