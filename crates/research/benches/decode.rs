@@ -19,7 +19,8 @@
 //!   (improved encoder, `K = 0.1`, the same `F` and `n_d`);
 //! - `demo-predictive-1000x66` and `35_01-predictive`: SIB 1.1 predictive segments
 //!   (mode 2) under the predictive encoder's default goal, DEF <= 2 cm. These groups
-//!   also time `prefix-candidate`: the same segments re-coded in the candidate
+//!   also time `sib-mode3`, the same motion encoded with SIB 1.4's mode 3 and read by
+//!   the reference decoder, and `prefix-candidate`: the same segments re-coded in the candidate
 //!   prefix-code mode (`sibap_research::prefix_mode`, not in the spec; its tables
 //!   built before timing, as a client keeps them), which decodes to the same frames.
 //!
@@ -28,7 +29,9 @@
 //! the same error.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use sibap::predictive::ResidualCoder;
 use sibap::{decode_into, CodingMode, DecoderOptions};
+use sibap_encoder::predictive::PredictiveOptions;
 use sibap_encoder::{encode, EncodeOptions, Settings};
 use sibap_motion::metrics::Reference;
 use sibap_motion::Motion;
@@ -48,6 +51,9 @@ struct Case {
     motion_values: usize,
     /// The predictive file re-coded in the candidate prefix mode.
     prefix: Option<PrefixFile>,
+    /// The same motion encoded with SIB 1.4's mode 3 (`--prefix-codes`): the same
+    /// residuals and frames, read by the reference decoder.
+    sib_mode3: Option<Vec<u8>>,
 }
 
 fn case(name: &str, motion: &Motion, settings: Settings, k: f64, want: CodingMode) -> Case {
@@ -59,7 +65,9 @@ fn case(name: &str, motion: &Motion, settings: Settings, k: f64, want: CodingMod
 fn predictive_case(name: &str, motion: &Motion) -> Case {
     let sib = sibap_encoder::predictive::encode_predictive(motion, &Default::default()).expect("encodable");
     let prefix = PrefixFile::from_sib(&sib.file).expect("every segment predictive");
-    Case { prefix: Some(prefix), ..case_of(name, motion, sib, CodingMode::Predictive) }
+    let mode3 = PredictiveOptions { coder: ResidualCoder::Prefix, ..Default::default() };
+    let sib_mode3 = sibap_encoder::predictive::encode_predictive(motion, &mode3).expect("encodable").bytes;
+    Case { prefix: Some(prefix), sib_mode3: Some(sib_mode3), ..case_of(name, motion, sib, CodingMode::Predictive) }
 }
 
 fn case_of(name: &str, motion: &Motion, sib: sibap_encoder::Encoded, want: CodingMode) -> Case {
@@ -89,6 +97,7 @@ fn case_of(name: &str, motion: &Motion, sib: sibap_encoder::Encoded, want: Codin
         baseline,
         zstd,
         prefix: None,
+        sib_mode3: None,
     }
 }
 
@@ -126,6 +135,11 @@ fn bench_decode(c: &mut Criterion) {
             p.decode_into(&mut prefix_out, &mut scratch);
             assert!(prefix_out.iter().zip(&sib_out).all(|(a, b)| a.to_bits() == b.to_bits()), "{}: the candidate decodes to other frames", case.name);
         }
+        let mut mode3_out = vec![0f32; case.values];
+        if let Some(m3) = &case.sib_mode3 {
+            decode_into(m3, &mut mode3_out, DecoderOptions::default()).expect("mode 3 decodes");
+            assert!(mode3_out.iter().zip(&sib_out).all(|(a, b)| a.to_bits() == b.to_bits()), "{}: mode 3 decodes to other frames", case.name);
+        }
 
         for (unit, throughput) in [("bytes", Throughput::Bytes(4 * case.values as u64)), ("values", Throughput::Elements(case.values as u64))] {
             let mut g = c.benchmark_group(format!("{}/{unit}", case.name));
@@ -143,6 +157,14 @@ fn bench_decode(c: &mut Criterion) {
                     black_box(&sib_out);
                 })
             });
+            if let Some(m3) = &case.sib_mode3 {
+                g.bench_function(BenchmarkId::from_parameter("sib-mode3"), |b| {
+                    b.iter(|| {
+                        decode_into(black_box(m3), &mut mode3_out, DecoderOptions::default()).unwrap();
+                        black_box(&mode3_out);
+                    })
+                });
+            }
             if let Some(p) = &case.prefix {
                 g.bench_function(BenchmarkId::from_parameter("prefix-candidate"), |b| {
                     b.iter(|| {
