@@ -375,12 +375,12 @@ impl WindowTable {
     }
 
     /// Decode whole entries from `bits` while each fits before row `limit`, from row
-    /// `t`, writing their residuals to `lane` (which has [`WINDOW_RESIDUALS`] entries
-    /// of slack past `limit`). Returns the next row: `limit`, or where the next item
-    /// must be read alone (a long code, an escape the window does not hold, or an
-    /// entry that would pass `limit`).
+    /// `t`; with `WRITE`, their residuals go to `lane` (which has [`WINDOW_RESIDUALS`]
+    /// entries of slack past `limit`), without it rows are only counted. Returns the
+    /// next row: `limit`, or where the next item must be read alone (a long code, an
+    /// escape the window does not hold, or an entry that would pass `limit`).
     #[inline(always)]
-    fn run_into(&self, bits: &mut BitBuffer<'_>, lane: &mut [i8], mut t: usize, limit: usize) -> usize {
+    fn run<const WRITE: bool>(&self, bits: &mut BitBuffer<'_>, lane: &mut [i8], mut t: usize, limit: usize) -> usize {
         loop {
             if bits.have < WINDOW_BITS {
                 bits.refill();
@@ -390,26 +390,9 @@ impl WindowTable {
             if n == 0 || t + n > limit {
                 return t;
             }
-            // All 16 copied (one move); the next entry overwrites those past `n`.
-            lane[t..t + WINDOW_RESIDUALS].copy_from_slice(&e.residuals);
-            bits.acc <<= e.bits;
-            bits.have -= e.bits as u32;
-            t += n;
-        }
-    }
-
-    /// [`run_into`](Self::run_into) past the cached rows: counting rows only, from row
-    /// `t`; returns the next row.
-    #[inline(always)]
-    fn run_count(&self, bits: &mut BitBuffer<'_>, mut t: usize, limit: usize) -> usize {
-        loop {
-            if bits.have < WINDOW_BITS {
-                bits.refill();
-            }
-            let e = &self.entries[(bits.acc >> (64 - WINDOW_BITS)) as usize];
-            let n = e.count as usize;
-            if n == 0 || t + n > limit {
-                return t;
+            if WRITE {
+                // All 16 copied (one move); the next entry overwrites those past `n`.
+                lane[t..t + WINDOW_RESIDUALS].copy_from_slice(&e.residuals);
             }
             bits.acc <<= e.bits;
             bits.have -= e.bits as u32;
@@ -834,7 +817,7 @@ pub fn check_prefix_stream(
         let mut t = 0;
         while t < cache_rows {
             if let Some(w) = window {
-                t = w.run_into(&mut bits, lane, t, cache_rows);
+                t = w.run::<true>(&mut bits, lane, t, cache_rows);
                 if t == cache_rows {
                     break;
                 }
@@ -865,7 +848,7 @@ pub fn check_prefix_stream(
         resume.push(Cursor { bit: bits.pos(), pending_zeros: t.saturating_sub(cache_rows) as u32 });
         while t < rows && fault.is_none() {
             if let Some(w) = window {
-                t = w.run_count(&mut bits, t, rows);
+                t = w.run::<false>(&mut bits, &mut [], t, rows);
                 if t == rows {
                     break;
                 }

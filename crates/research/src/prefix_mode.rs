@@ -39,13 +39,11 @@ use sibap::predictive::{residual_of, step_of_code, symbol_of, ColumnCoding, Pred
 use sibap::{FileHeader, SegmentBody, SibFile};
 use std::sync::OnceLock;
 
-/// The longest code of any model. The escapes of the steepest models are so rare
-/// that Huffman alone would give them longer codes; 15 bits keep the canonical
-/// search short, and any code within the 32 bits the bit reader holds before a read
-/// (an escape's raw bits, up to 23, are read after a refill).
-pub const MAX_CODE_BITS: u32 = 15;
-/// CRC-32 of [`code_lengths`] of models 1..=240 (75 bytes each, model 1 first).
-pub const CODE_LENGTHS_CRC: u32 = 0x18D4_58FA;
+/// The longest code (15 bits, spec 5.4.3) and the CRC-32 of every model's code
+/// lengths, as the format crate states them. 15 bits keep any code within the 32 bits
+/// this bit reader holds before a read (an escape's raw bits, up to 23, are read after
+/// a refill).
+pub use sibap::prefix::{CODE_LENGTHS_CRC, MAX_CODE_BITS};
 /// Bits of the multi-symbol look-up window.
 pub const WINDOW_BITS: u32 = 11;
 /// Zero bytes kept after a stream in memory, so that the bit reader's 4-byte refills,
