@@ -2025,13 +2025,23 @@ fn repeat_last(frames: &mut Vec<f32>, m: usize, count: u32) {
 /// Memory: the output (`4·n·M` bytes, grown as segments arrive, never past that)
 /// plus the streaming decoder's bound (spec 7.2).
 pub fn decode(bytes: &[u8], opts: DecoderOptions) -> Result<Decoded, SibError> {
+    collect_decoded(opts, &mut |dec, sink| dec.feed(bytes, sink))
+}
+
+/// Feeds a decoder its input, sending each event to the sink it is given.
+pub(crate) type Drive<'a> = dyn FnMut(&mut StreamDecoder, &mut dyn FnMut(Event<'_>)) -> Result<(), SibError> + 'a;
+
+/// Collect the events `drive` makes a fresh decoder send into a [`Decoded`], as
+/// [`decode`] does: `drive` feeds the input (SIB bytes, or a compact file's
+/// expansion chunk by chunk), then the decoder is finished.
+pub(crate) fn collect_decoded(opts: DecoderOptions, drive: &mut Drive<'_>) -> Result<Decoded, SibError> {
     let mut header = None;
     let mut skeleton = None;
     let mut frames: Vec<f32> = Vec::new();
     let mut lost = Vec::new();
     let mut total = 0usize;
     let mut dec = StreamDecoder::new(opts);
-    let result = dec.feed(bytes, &mut |ev| match ev {
+    let result = drive(&mut dec, &mut |ev| match ev {
         Event::Header(h) => {
             total = (h.frame_count as usize).saturating_mul(h.source_dofs as usize);
             header = Some(h.clone())

@@ -156,6 +156,7 @@ mod prelude {
     pub(crate) use alloc::vec::Vec;
 }
 
+pub mod compact;
 pub mod conformance;
 pub mod decoder;
 pub mod error;
