@@ -331,7 +331,8 @@ fn read_header(r: &mut Fields) -> Result<(Chunk, Shape), SibError> {
         }
     };
     let m_from = listed.map_or(mask_at, |(at, _)| at);
-    let order: Vec<(usize, u64)> = if form & FORM_ORDER_LISTED != 0 { (0..m).map(|_| r.varint(u16_max, "column_order entry")).collect::<Result<_, _>>()? } else { Vec::new() };
+    let order: Vec<(usize, u64)> =
+        if form & FORM_ORDER_LISTED != 0 { (0..m).map(|_| r.varint(u16_max, "column_order entry")).collect::<Result<_, _>>()? } else { Vec::new() };
 
     let pose = read_pose(r, pose_form, big_m)?;
 
@@ -483,9 +484,11 @@ pub fn compact_offsets(bytes: &[u8], offsets: &[u64]) -> Vec<u64> {
     out
 }
 
-/// An upper bound of a compact file's expansion, in bytes: each segment of at least
-/// one byte grows by at most 20 bytes of framing and fields, and the header by the
-/// fixed `HEAD` fields, two masks of `M <= 65535` bits and the column order.
+/// An upper bound of a compact file's expansion, in bytes. A segment's `SEGM` chunk
+/// adds at most 23 bytes (its frame, `first_frame`, `row_count`, `mode`, `flags`,
+/// `table_len`) to the segment's bytes, which are at least 2 but for the last; the
+/// header adds the signature, `HEAD`'s frame and fixed fields, two masks of at most
+/// 8192 bytes made from a few, and 2 bytes per 1-byte column order entry; `DONE` adds 12.
 pub const fn expansion_bound(compact_bytes: usize) -> usize {
     const HEADER: usize = 8 + 12 + 24 + 2 * 8192 + 12;
     HEADER + 21 * compact_bytes
@@ -520,7 +523,7 @@ pub struct Written {
     pub prefix_segments: usize,
 }
 
-/// A compact file with the frames of `file` (spec 14.7's writer): the smallest form
+/// A compact file with the frames of `file` (spec 14.8): the smallest form
 /// of each field, segment payloads as the canonical writer makes them.
 #[cfg(feature = "binrw")]
 pub fn write(file: &crate::SibFile, streams: Streams) -> Result<Written, SibError> {
@@ -660,7 +663,8 @@ mod tests {
 
     #[test]
     fn varints_are_leb128_and_their_lengths_match() {
-        for (v, bytes) in [(0u64, &[0x00][..]), (127, &[0x7F]), (128, &[0x80, 0x01]), (300, &[0xAC, 0x02]), (u32::MAX as u64, &[0xFF, 0xFF, 0xFF, 0xFF, 0x0F])] {
+        for (v, bytes) in [(0u64, &[0x00][..]), (127, &[0x7F]), (128, &[0x80, 0x01]), (300, &[0xAC, 0x02]), (u32::MAX as u64, &[0xFF, 0xFF, 0xFF, 0xFF, 0x0F])]
+        {
             let mut out = Vec::new();
             put_varint(&mut out, v);
             assert_eq!(out, bytes, "{v}");
@@ -672,7 +676,12 @@ mod tests {
 
     #[test]
     fn varints_off_their_shortest_form_or_bound_are_bad_fields() {
-        for (bytes, max) in [(&[0x80, 0x00][..], u32::MAX as u64), (&[0xFF, 0xFF, 0xFF, 0xFF, 0x10], u32::MAX as u64), (&[0x80, 0x80, 0x80, 0x80, 0x80, 0x01], u32::MAX as u64), (&[0x11], 0x10)] {
+        for (bytes, max) in [
+            (&[0x80, 0x00][..], u32::MAX as u64),
+            (&[0xFF, 0xFF, 0xFF, 0xFF, 0x10], u32::MAX as u64),
+            (&[0x80, 0x80, 0x80, 0x80, 0x80, 0x01], u32::MAX as u64),
+            (&[0x11], 0x10),
+        ] {
             let mut r = Fields { bytes, at: 0, end: bytes.len() };
             let e = r.varint(max, "v").unwrap_err();
             assert_eq!((e.code, e.offset), (ErrorCode::BadField, 0), "{bytes:02X?}");

@@ -5,7 +5,8 @@
 //! *BAP-Indexing* and *BAP-Sparsing* coding of Chattopadhyay, Bhandarkar and Li (IEEE
 //! Trans. Multimedia, 2007), with SIB 1.1's predictive segments, SIB 1.2's masked
 //! initial pose ([`FileHeader::pose_masked`]) and SIB 1.3's sorted columns
-//! ([`FileHeader::columns_sorted`]).
+//! ([`FileHeader::columns_sorted`]), SIB 1.4's prefix-coded segments and SIB 1.5's
+//! [`compact`] container for files of a few dozen bytes.
 //!
 //! This crate reads, checks and writes SIB bytes and nothing else: it knows no motion
 //! file format and holds no encoder (those are the workspace's `sibap-motion` and
@@ -15,6 +16,7 @@
 //! | module | what it holds |
 //! |---|---|
 //! | [`decoder`] | the reference decoder: a streaming parser (nom) the caller drives (pull: [`StreamDecoder::update`]; push: [`StreamDecoder::feed`]), whole-buffer and into-a-slice decoding |
+//! | [`compact`] | SIB 1.5's compact container: a reader that expands it chunk by chunk into the reference decoder, and a writer (feature `binrw`) |
 //! | [`model`] | an owned model of a file, read and written with binrw, with a canonical writer (feature `binrw`) |
 //! | [`validator`] | a report of errors, warnings and infos, each with a stable code and byte offset (feature `binrw`) |
 //! | [`format`] | constants, the validated [`FileHeader`], the size formulas of spec 10 |
