@@ -30,7 +30,7 @@ use crate::prelude::*;
 
 use crate::decoder::{collect_decoded, Decoded, DecoderOptions, Event, StreamDecoder};
 use crate::error::{ErrorCode, SibError};
-use crate::format::{bit, COLUMNS_SORTED, DONE, HEAD, POSE_MASKED, SEGM, SIGNATURE, VERSION_MAJOR, VERSION_MINOR_PREFIX};
+use crate::format::{bit, FileHeader, COLUMNS_SORTED, DONE, HEAD, POSE_MASKED, SEGM, SIGNATURE, VERSION_MAJOR, VERSION_MINOR_PREFIX};
 use crate::limits::Limits;
 
 /// The first four bytes of a compact file: SIB's first three and `c`. A SIB 1.x
@@ -260,9 +260,9 @@ struct Shape {
 }
 
 /// Walk a compact file, handing each chunk of its expansion to `chunk` in order
-/// (spec 14.5). Compact-layer errors carry compact offsets; `chunk`'s errors are
-/// mapped through the chunk's pieces.
-fn expand_chunks(bytes: &[u8], chunk: &mut dyn FnMut(&Chunk) -> Result<(), SibError>) -> Result<(), SibError> {
+/// (spec 14.5) until it returns `Ok(false)`. Compact-layer errors carry compact
+/// offsets; `chunk`'s errors are mapped through the chunk's pieces.
+fn expand_chunks(bytes: &[u8], chunk: &mut dyn FnMut(&Chunk) -> Result<bool, SibError>) -> Result<(), SibError> {
     // 14.1: the magic; a proper prefix of it is a truncated file.
     let head = &bytes[..bytes.len().min(MAGIC.len())];
     if head != &MAGIC[..head.len()] {
@@ -279,8 +279,10 @@ fn expand_chunks(bytes: &[u8], chunk: &mut dyn FnMut(&Chunk) -> Result<(), SibEr
     let mut r = Fields { bytes, at: MAGIC.len(), end };
     let mut emit = |c: &Chunk| chunk(c).map_err(|e| SibError { offset: c.compact_offset(e.offset), ..e });
 
-    let (head, shape) = read_header(&mut r)?;
-    emit(&head)?;
+    let (head, shape) = read_head(&mut r)?;
+    if !emit(&head)? {
+        return Ok(());
+    }
     let mut base = head.base + head.bytes.len() as u64;
 
     let segments = if shape.frames >= 2 && shape.segment_frames >= 1 { (shape.frames - 1).div_ceil(shape.segment_frames) } else { 0 };
@@ -288,17 +290,19 @@ fn expand_chunks(bytes: &[u8], chunk: &mut dyn FnMut(&Chunk) -> Result<(), SibEr
         let first = 1 + s * shape.segment_frames;
         let rows = shape.segment_frames.min(shape.frames - first);
         let c = read_segment(&mut r, base, s + 1 == segments, first as u32, rows as u16)?;
-        emit(&c)?;
+        if !emit(&c)? {
+            return Ok(());
+        }
         base += c.bytes.len() as u64;
     }
     if r.at != end {
         return Err(SibError::new(ErrorCode::TrailingData, r.at as u64, "bytes between the last field and the CRC"));
     }
-    emit(&Chunk::framed(base, DONE, end, end, |_| {}))
+    emit(&Chunk::framed(base, DONE, end, end, |_| {})).map(|_| ())
 }
 
 /// The compact header (spec 14.3) as the signature and `HEAD` chunk of the expansion.
-fn read_header(r: &mut Fields) -> Result<(Chunk, Shape), SibError> {
+fn read_head(r: &mut Fields) -> Result<(Chunk, Shape), SibError> {
     const FORM_AT: usize = 4;
     let (_, form) = r.take(1)?;
     let form = form[0];
@@ -450,7 +454,24 @@ pub fn decode_events(bytes: &[u8], opts: DecoderOptions, sink: &mut dyn FnMut(Ev
 }
 
 fn feed(bytes: &[u8], dec: &mut StreamDecoder, sink: &mut dyn FnMut(Event<'_>)) -> Result<(), SibError> {
-    expand_chunks(bytes, &mut |c| dec.feed(&c.bytes, sink))
+    expand_chunks(bytes, &mut |c| dec.feed(&c.bytes, sink).map(|()| true))
+}
+
+/// The validated header of a compact file (its expansion's `HEAD`, spec 14.5), read
+/// without any segment: e.g. to size the output buffer. Faults of the segments are
+/// not seen.
+pub fn read_header(bytes: &[u8], limits: &Limits) -> Result<FileHeader, SibError> {
+    let mut header = None;
+    let mut dec = StreamDecoder::new(DecoderOptions::default().with_limits(*limits));
+    expand_chunks(bytes, &mut |c| {
+        dec.feed(&c.bytes, &mut |ev| {
+            if let Event::Header(h) = ev {
+                header = Some(h.clone())
+            }
+        })?;
+        Ok(header.is_none())
+    })?;
+    header.ok_or_else(|| SibError::new(ErrorCode::MissingHeader, 0, "no header"))
 }
 
 /// The SIB 1.x file a compact file stands for (spec 14.5), checked by decoding it.
@@ -461,7 +482,7 @@ pub fn expand(bytes: &[u8], limits: &Limits) -> Result<Vec<u8>, SibError> {
     expand_chunks(bytes, &mut |c| {
         dec.feed(&c.bytes, &mut |_| {})?;
         out.extend_from_slice(&c.bytes);
-        Ok(())
+        Ok(true)
     })?;
     dec.finish()?;
     Ok(out)
@@ -479,7 +500,7 @@ pub fn compact_offsets(bytes: &[u8], offsets: &[u64]) -> Vec<u64> {
                 *m = c.compact_offset(*o);
             }
         }
-        Ok(())
+        Ok(true)
     });
     out
 }

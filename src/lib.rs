@@ -173,6 +173,9 @@ pub mod model;
 // The model reader's own skel parser and rANS decoder, written from the spec (issue 16).
 #[cfg(feature = "binrw")]
 mod model_rans;
+// The model reader's own compact-file reader (spec 14), written from the spec.
+#[cfg(feature = "binrw")]
+mod model_compact;
 // The model reader's own mode-3 (prefix code) stream reader, written from the spec.
 #[cfg(feature = "binrw")]
 mod model_prefix;

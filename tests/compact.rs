@@ -37,9 +37,23 @@ fn reseal(bytes: &[u8]) -> Vec<u8> {
     seal(bytes[..bytes.len() - 4].to_vec())
 }
 
+/// The reference's error, which the model's own compact reader must give too.
 fn error_of(bytes: &[u8]) -> (ErrorCode, u64) {
     let e = compact::decode(bytes, DecoderOptions::default()).expect_err("the file must be rejected");
+    let model = SibFile::read_compact(bytes, &Limits::default()).expect_err("the model must reject it too");
+    assert_eq!((model.code, model.offset), (e.code, e.offset), "the model's compact reader disagrees");
     (e.code, e.offset)
+}
+
+/// Both compact readers on `bytes`: the same header and frames, or the same error.
+fn readers_agree(bytes: &[u8], limits: Limits) -> Result<(), String> {
+    let a = compact::decode(bytes, DecoderOptions::default().with_limits(limits)).map(|d| (d.header, bits(&d.frames))).map_err(|e| (e.code, e.offset));
+    let b = SibFile::read_compact(bytes, &limits).map(|f| (f.header.clone(), bits(&f.frames()))).map_err(|e| (e.code, e.offset));
+    match (a, b) {
+        (Ok(a), Ok(b)) if a == b => Ok(()),
+        (Err(a), Err(b)) if a == b => Ok(()),
+        (a, b) => Err(format!("compact::decode {:?} but SibFile::read_compact {:?}", a.map(|_| ()), b.map(|_| ()))),
+    }
 }
 
 fn frames_pushed(bytes: &[u8]) -> Result<Vec<f32>, sibap::SibError> {
@@ -490,6 +504,8 @@ mod hostile {
         }
         // 1 MiB of frames, the decoder's tables, and a few chunks of the input's size.
         prop_assert!(peak <= (1 << 20) + (1 << 19) + 64 * file.len(), "peak {peak} for {} bytes", file.len());
+        drop(_guard);
+        readers_agree(file, opts.limits).map_err(TestCaseError::fail)?;
         let mut pushed = Vec::new();
         let events = compact::decode_events(file, opts, &mut |ev| {
             if let Event::Frame { values, .. } = ev {

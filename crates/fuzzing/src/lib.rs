@@ -669,14 +669,15 @@ pub struct Reading {
 
 /// The nom decoder's full reading.
 pub fn read_with_decoder(bytes: &[u8], limits: Limits) -> Result<Reading, (ErrorCode, u64)> {
-    sibap::decode(bytes, DecoderOptions::default().with_limits(limits).with_recovery(Recovery::Strict))
+    let opts = DecoderOptions::default().with_limits(limits).with_recovery(Recovery::Strict);
+    if sibap::compact::is_compact(bytes) { sibap::compact::decode(bytes, opts) } else { sibap::decode(bytes, opts) }
         .map(|d| Reading { header: d.header, skeleton: d.skeleton, frames: bits(&d.frames) })
         .map_err(|e| key(&e))
 }
 
 /// The binrw model's full reading.
 pub fn read_with_model(bytes: &[u8], limits: Limits) -> Result<(SibFile, Reading), (ErrorCode, u64)> {
-    let f = SibFile::read(bytes, &limits).map_err(|e| key(&e))?;
+    let f = if sibap::compact::is_compact(bytes) { SibFile::read_compact(bytes, &limits) } else { SibFile::read(bytes, &limits) }.map_err(|e| key(&e))?;
     let r = Reading { header: f.header.clone(), skeleton: f.skeleton.clone(), frames: bits(&f.frames()) };
     Ok((f, r))
 }
@@ -687,7 +688,44 @@ pub fn read_with_model(bytes: &[u8], limits: Limits) -> Result<(SibFile, Reading
 /// the same error code at the same offset. An accepted model must survive its
 /// canonical writer: the rewritten bytes are valid and read back to the same model.
 pub fn differential(data: &[u8]) {
+    if sibap::compact::is_compact(data) {
+        compact_differential_checks(data);
+        if data.len() >= sibap::compact::MIN_FILE_BYTES {
+            let mut fixed = data[..data.len() - 4].to_vec();
+            let crc = crc32fast::hash(&fixed);
+            fixed.extend_from_slice(&crc.to_le_bytes());
+            compact_differential_checks(&fixed);
+        }
+        return;
+    }
     with_fixed_crcs(data, differential_checks);
+}
+
+/// [`differential`] on a compact file (spec 14): `compact::decode`, which feeds the
+/// expansion chunk by chunk to the streaming decoder, against the model's own
+/// compact reader (`SibFile::read_compact`), which builds the expansion whole. Same
+/// header and frames, or the same code at the same compact offset; an accepted model
+/// rewritten as a compact file decodes to the same frames.
+fn compact_differential_checks(data: &[u8]) {
+    let limits = compare_limits();
+    let output = sibap::compact::read_header(data, &limits).map_or(0, |h| 4 * h.frame_count as usize * h.source_dofs as usize);
+    let fixed = alloc::PER_DOF * 65536 + sibap::predictive::RESIDUAL_CACHE_BYTES + alloc::CONSTANT;
+    // The reference holds one chunk of the expansion (at most a segment and 23 bytes,
+    // twice while the decoder buffers it); the model the whole expansion (21 bytes per
+    // input byte) and its offset table (at most 40 bytes per input byte).
+    let a = within("compact::decode", output + 8 * data.len() + fixed, || read_with_decoder(data, limits));
+    let model_bound = 2 * output.min(limits.max_alloc_bytes as usize) + 64 * data.len() + fixed;
+    let b = within("SibFile::read_compact", model_bound, || read_with_model(data, limits));
+    match (&a, &b) {
+        (Ok(a), Ok((model, b))) => {
+            assert_eq!(a.header, b.header, "the readers see different headers");
+            assert!(a.frames == b.frames, "the readers decode different frames");
+            let rewritten = sibap::compact::write(model, sibap::compact::Streams::Keep).expect("an accepted model must be writable");
+            assert!(read_with_decoder(&rewritten.bytes, limits).map(|r| r.frames) == Ok(a.frames.clone()), "the compact rewrite decodes to other frames");
+        }
+        (Err(ea), Err(eb)) => assert_eq!(ea, eb, "the readers reject with different codes or offsets"),
+        (a, b) => panic!("one reader accepts, the other rejects: decoder {:?}, model {:?}", a.as_ref().map(|_| "accepted"), b.as_ref().map(|_| "accepted")),
+    }
 }
 
 fn differential_checks(data: &[u8]) {
