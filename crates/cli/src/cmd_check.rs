@@ -24,7 +24,7 @@ pub const EXIT_BOUND: u8 = 1;
 pub struct CheckArgs {
     /// The source motion that was encoded (.amc, .bvh or .bap).
     pub original: PathBuf,
-    /// The SIB file to check.
+    /// The SIB or compact file to check.
     pub file: PathBuf,
     /// Skeleton of an .amc source (default: the .asf beside it, as for `sibap info`).
     #[arg(long, value_name = "FILE")]
@@ -58,9 +58,16 @@ pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
     let original_name = a.original.display().to_string();
 
     // 1. Validity.
-    let report = sibap::validator::validate(&bytes);
-    let decoded = sibap::decode(&bytes, sibap::DecoderOptions::default());
-    let validation = json!({ "valid": report.valid, "errors": report.errors, "warnings": report.warnings, "infos": report.infos });
+    // A compact file (spec 14): its expansion validated, offsets mapped back.
+    let checked = crate::cmd_repack::validate_any(&bytes);
+    let report = &checked.report;
+    let decoded = crate::cmd_repack::decode_any(&bytes, sibap::DecoderOptions::default());
+    let mut validation = json!({ "valid": report.valid, "errors": report.errors, "warnings": report.warnings, "infos": report.infos });
+    if let Some(expansion) = checked.compact {
+        validation["container"] = "compact".into();
+        validation["expansion_bytes"] = expansion.into();
+    }
+    let container = if checked.compact.is_some() { " (a compact file)" } else { "" };
     let decoded = match (report.valid, decoded) {
         (true, Ok(d)) => d,
         (_, result) => {
@@ -74,7 +81,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
                 let out = json!({ "original": original_name, "file": file_name, "validation": validation, "error": why, "pass": false });
                 println!("{}", serde_json::to_string_pretty(&out)?);
             } else {
-                println!("{file_name}: INVALID: {why}");
+                println!("{file_name}{container}: INVALID: {why}");
                 println!("(run `sibap validate {file_name}` for every issue)");
             }
             return Ok(ExitCode::from(EXIT_INVALID));
@@ -204,7 +211,10 @@ pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("file       {file_name}: valid ({} errors, {} warnings, {} infos; `sibap validate` lists them)", report.errors, report.warnings, report.infos);
+        println!(
+            "file       {file_name}{container}: valid ({} errors, {} warnings, {} infos; `sibap validate` lists them)",
+            report.errors, report.warnings, report.infos
+        );
         println!("source     {original_name}: {n} frames x {big_m} DOFs, matching the file");
         for note in &notes {
             println!("note       {note}");

@@ -1,8 +1,10 @@
-//! `sibap decode` and `sibap inspect`.
+//! `sibap decode` and `sibap inspect`, of SIB files and of compact files (spec 14,
+//! told apart by their first four bytes: `sibap::compact::is_compact`).
 
 use anyhow::{bail, Context};
+use sibap::inspect::Inspection;
 use sibap::skel::dof_names_from_skeleton;
-use sibap::{inspect::inspect as describe, DecoderOptions, Event, Limits, Recovery, StreamDecoder};
+use sibap::{inspect::inspect as describe, DecoderOptions, Event, Limits, Recovery};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -18,7 +20,7 @@ The lost ranges are printed to stderr, one line each (`lost frames A..B (C frame
 status is 3 unless --allow-loss is given. A truncated file, or one whose chunk framing is damaged, yields its intact \
 leading segments; the rest of its frames are lost.")]
 pub struct DecodeArgs {
-    /// The SIB file to decode.
+    /// The SIB or compact file to decode.
     pub file: PathBuf,
     /// Output: `.csv` (header row of DOF names), `.f32` (raw little-endian frames), or
     /// a motion file: `.bvh`, `.amc` (writing the `.asf` beside it) or `.bap`.
@@ -43,7 +45,8 @@ pub struct DecodeArgs {
 
 #[derive(clap::Args)]
 pub struct InspectArgs {
-    /// The SIB file to describe.
+    /// The SIB or compact file to describe (a compact file: its expansion, the SIB
+    /// file it stands for).
     pub file: PathBuf,
     /// Print JSON instead of text.
     #[arg(long)]
@@ -170,12 +173,11 @@ impl<'w> FrameWriter<'w> {
     }
 }
 
-/// Decode `bytes` frame by frame into `out`. Lost frames (recovery) are written as
+/// Decode `bytes` (a SIB or compact file) frame by frame into `out`. Lost frames (recovery) are written as
 /// copies of the last frame reconstructed before them; with [`Recovery::Salvage`] an
 /// error after `HEAD` ends the decode there and the rest of the frames are lost, as
 /// [`sibap::decode`] does.
 fn stream_frames(bytes: &[u8], opts: DecoderOptions, out: &mut FrameWriter<'_>) -> Result<Streamed, Abort> {
-    let mut dec = StreamDecoder::new(opts);
     let mut header: Option<sibap::FileHeader> = None;
     // The CSV header row needs the skeleton's DOF names, and `skel` comes after
     // frame 0: frame 0 waits until the next event shows whether there is one.
@@ -184,7 +186,7 @@ fn stream_frames(bytes: &[u8], opts: DecoderOptions, out: &mut FrameWriter<'_>) 
     let mut frames = 0u32;
     let mut lost: Vec<std::ops::Range<u32>> = Vec::new();
     let mut io: Option<std::io::Error> = None;
-    let result = dec.feed(bytes, &mut |ev| {
+    let result = crate::cmd_repack::decode_events_any(bytes, opts, &mut |ev| {
         if io.is_some() {
             return;
         }
@@ -225,7 +227,6 @@ fn stream_frames(bytes: &[u8], opts: DecoderOptions, out: &mut FrameWriter<'_>) 
     if let Some(e) = io {
         return Err(Abort::Io(e));
     }
-    let result = result.and_then(|()| dec.finish());
     let header = match (result, header) {
         (Ok(()), Some(h)) => h,
         (Err(e), Some(h)) if opts.recovery == Recovery::Salvage => {
@@ -278,11 +279,50 @@ fn csv_field(field: &str) -> std::borrow::Cow<'_, str> {
 
 pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
     let bytes = read(&a.file)?;
-    let r = describe(&bytes);
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
+    // A compact file is described through its expansion (`Some(size)`), or by the
+    // error that stops it expanding (`None`), at its compact offset.
+    let (r, compact) = if sibap::compact::is_compact(&bytes) {
+        match sibap::compact::expand(&bytes, &Limits::default()) {
+            Ok(expansion) => (describe(&expansion), Some(Some(expansion.len() as u64))),
+            Err(e) => {
+                let r = Inspection { file_bytes: bytes.len() as u64, error: Some(e), chunks: Vec::new(), header: None, skeleton: None, segments: Vec::new() };
+                (r, Some(None))
+            }
+        }
     } else {
-        println!("{}: {} bytes", a.file.display(), r.file_bytes);
+        (describe(&bytes), None)
+    };
+    // The file's size is the compact file's; the expansion's is `expansion_bytes`.
+    let r = Inspection { file_bytes: bytes.len() as u64, ..r };
+    if a.json {
+        /// A compact file's description: these fields, then the expansion's (with
+        /// `file_bytes` the compact file's size).
+        #[derive(serde::Serialize)]
+        struct Compact<'a> {
+            container: &'static str,
+            expansion_bytes: Option<u64>,
+            /// Whose offsets `chunks` and `segments` give (`error`'s are the compact file's).
+            offsets: &'static str,
+            #[serde(flatten)]
+            inspection: &'a Inspection,
+        }
+        match compact {
+            None => println!("{}", serde_json::to_string_pretty(&r)?),
+            Some(expansion_bytes) => {
+                let offsets = if expansion_bytes.is_some() { "expansion" } else { "compact" };
+                println!("{}", serde_json::to_string_pretty(&Compact { container: "compact", expansion_bytes, offsets, inspection: &r })?);
+            }
+        }
+    } else {
+        println!("{}: {} bytes", a.file.display(), bytes.len());
+        match compact {
+            Some(Some(n)) => println!(
+                "container: compact (SIB 1.5), {} bytes; its expansion, a SIB file of {n} bytes, is described below (chunk and segment offsets are the expansion's)",
+                bytes.len()
+            ),
+            Some(None) => println!("container: compact (SIB 1.5), {} bytes; it does not expand (the error's offset is the compact file's)", bytes.len()),
+            None => {}
+        }
         if let Some(h) = &r.header {
             println!(
                 "SIB {} profile {:?}, {} frames at {} fps ({:.3} s), {} source DOFs, {} coded, FDF {}, b = {} ({} byte indices), n_d = {}, {} segments",
@@ -315,7 +355,10 @@ pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
                 println!("  {j}");
             }
         }
-        println!("chunks:");
+        // (A compact file that does not expand has no chunks to list.)
+        if compact != Some(None) {
+            println!("chunks:");
+        }
         for c in &r.chunks {
             println!("  {:>8}  {}  {:>8} bytes{}", c.offset, c.chunk_type, c.length, if c.crc_ok { "" } else { "  CRC MISMATCH" });
         }

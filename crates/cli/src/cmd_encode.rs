@@ -297,6 +297,12 @@ pub struct EncodeArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Write a compact file (spec 14, SIB 1.5) instead of a SIB file: the same frames
+    /// without the chunk framing, for clips of a few dozen bytes; each predictive
+    /// segment in mode 2 or 3, whichever is smaller. It keeps no skel or ancillary
+    /// chunk (a note says so when the file had one). Read by SIB 1.5 readers only.
+    #[arg(long)]
+    pub compact: bool,
     #[command(flatten)]
     pub codec: CodecArgs,
 }
@@ -320,8 +326,17 @@ pub struct DemoArgs {
 #[derive(serde::Serialize)]
 struct Report {
     motion: String,
-    /// "SIB 1.1 ...", "SIB 1.0 ..." or, with a masked initial pose, "SIB 1.2 ...".
+    /// "SIB 1.1 ...", "SIB 1.0 ..." or, with a masked initial pose, "SIB 1.2 ...";
+    /// with --compact, "compact container (SIB 1.5) ...".
     format: String,
+    /// "sib", or "compact" (--compact).
+    container: &'static str,
+    /// With --compact: the size of the SIB file written without it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sib_bytes: Option<u64>,
+    /// With --compact: predictive segments written in mode 3 (prefix codes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    prefix_segments: Option<usize>,
     /// The goal, in words.
     goal: String,
     /// The bound and what it bounds ("DEF" or "max error"), when the goal is one.
@@ -384,7 +399,7 @@ struct Source {
     scale: Option<Scale>,
 }
 
-fn report_of(name: &str, motion: &Motion, e: &Encoded, job: &Job, src: &Source, output: Option<&Path>) -> Report {
+fn report_of(name: &str, motion: &Motion, e: &Encoded, job: &Job, src: &Source, output: Option<&Path>, compact: Option<&Compacted>) -> Report {
     let unit = unit_of(e);
     let (def, max_error) = match (e.report.def_cm, e.report.max_error_cm) {
         (Some(d), Some(m)) => (d, m),
@@ -393,9 +408,16 @@ fn report_of(name: &str, motion: &Motion, e: &Encoded, job: &Job, src: &Source, 
     let bound = job.bound();
     let bound_met = bound.map(|(x, on)| if on == "DEF" { def <= x } else { max_error <= x });
     let s = &e.stats;
+    let bytes = compact.map_or(e.bytes.len(), |c| c.bytes);
     Report {
         motion: name.to_string(),
-        format: job.format_of(e).to_string(),
+        format: match compact {
+            Some(_) => format!("compact container (SIB 1.5; needs a SIB 1.5 reader) of {}", job.format_of(e)),
+            None => job.format_of(e).to_string(),
+        },
+        container: if compact.is_some() { "compact" } else { "sib" },
+        sib_bytes: compact.map(|_| e.bytes.len() as u64),
+        prefix_segments: compact.map(|c| c.prefix_segments),
         goal: goal_text(job),
         bound: bound.map(|b| b.0),
         bound_on: bound.map(|b| b.1.to_string()),
@@ -418,9 +440,9 @@ fn report_of(name: &str, motion: &Motion, e: &Encoded, job: &Job, src: &Source, 
         segments: s.segments,
         sparse_segments: s.sparse_segments,
         anchors: s.anchors,
-        bytes: e.bytes.len() as u64,
+        bytes: bytes as u64,
         raw_bytes: s.raw_bytes,
-        ratio: e.bytes.len() as f64 / s.raw_bytes as f64,
+        ratio: bytes as f64 / s.raw_bytes as f64,
         zero_share: s.zero_share,
         open_loop_kept: s.open_loop_kept,
         unit,
@@ -499,6 +521,9 @@ fn print_report(r: &Report, job: &Job, e: &Encoded) {
         plural(r.anchors, "anchor", "anchors")
     );
     println!("size      {} bytes; raw f32 4mn = {} bytes; ratio {:.4} ({:.1} %)", r.bytes, r.raw_bytes, r.ratio, 100.0 * r.ratio);
+    if let (Some(sib), Some(prefix)) = (r.sib_bytes, r.prefix_segments) {
+        println!("compact   {} bytes against {sib} as a SIB file; {prefix} predictive segments in mode 3 (the smaller coding, the same frames)", r.bytes);
+    }
     println!("zeros     {:.1} % of the coded differences (dropped or quantized to 0)", 100.0 * r.zero_share);
     let what = if e.report.space == Space::Angle {
         format!("sum over {} DOFs", r.measured_points)
@@ -571,14 +596,43 @@ fn encode_motion_quiet(m: &Motion, job: &Job, default_goal: bool) -> anyhow::Res
     }
 }
 
-/// Encode, write atomically (refusing to replace unless `force`) and check the bytes.
-fn encode_one(m: &Motion, job: &Job, default_goal: bool, out: &Path, force: bool) -> anyhow::Result<Encoded> {
+/// Encode and write atomically (refusing to replace unless `force`): the SIB file,
+/// or with `compact` its compact file, checked to decode to the encoder's frames.
+fn encode_one(m: &Motion, job: &Job, default_goal: bool, out: &Path, force: bool, compact: bool) -> anyhow::Result<(Encoded, Option<Compacted>)> {
     let e = encode_motion(m, job, default_goal)?;
-    write_sib(out, &e.bytes, force)?;
-    Ok(e)
+    if !compact {
+        write_sib(out, &e.bytes, force)?;
+        return Ok((e, None));
+    }
+    // Our own bytes: no decoder limit applies (--allow-nonportable may pass them).
+    let unlimited = container::Limits::unlimited();
+    let w = crate::cmd_repack::compact_of(&e.bytes, &unlimited).map_err(|err| anyhow::anyhow!("{}: cannot be written as a compact file: {err}", m.name))?;
+    let d = container::compact::decode(&w.bytes, container::DecoderOptions::default().with_limits(unlimited));
+    if !d.is_ok_and(|d| d.frames.len() == e.decoded.len() && d.frames.iter().zip(&e.decoded).all(|(x, y)| x.to_bits() == y.to_bits())) {
+        bail!("internal error: the compact file of {} does not decode to the encoder's frames; please report it", m.name);
+    }
+    write_sib(out, &w.bytes, force)?;
+    let (skel, ancillary) = (e.file.skeleton.is_some(), e.file.ancillary.len());
+    let note = (w.dropped_chunks > 0).then(|| {
+        let what = match (skel, ancillary) {
+            (true, 0) => "its skel chunk (the skeleton) is".to_string(),
+            (true, n) => format!("its skel chunk (the skeleton) and {n} ancillary chunks are"),
+            (false, n) => format!("its {n} ancillary chunks are"),
+        };
+        format!("{}: {what} not kept in a compact file (the frames are the same)", out.display())
+    });
+    Ok((e, Some(Compacted { bytes: w.bytes.len(), prefix_segments: w.prefix_segments, note })))
 }
 
-fn write_sib(out: &Path, bytes: &[u8], force: bool) -> anyhow::Result<()> {
+/// What `--compact` wrote.
+struct Compacted {
+    bytes: usize,
+    prefix_segments: usize,
+    /// The one-line note on the chunks a compact file does not keep, if any were.
+    note: Option<String>,
+}
+
+pub(crate) fn write_sib(out: &Path, bytes: &[u8], force: bool) -> anyhow::Result<()> {
     motion::write_atomic(out, bytes, force).map_err(|e| match e {
         motion::WriteError::Exists(p) => anyhow::anyhow!("{}: already exists; refusing to overwrite it (pass --force to replace it)", p.display()),
         other => anyhow::anyhow!("{other}"),
@@ -637,8 +691,11 @@ pub fn encode(a: EncodeArgs) -> anyhow::Result<ExitCode> {
         bail!("{}: is one of the inputs (the skeleton {}); choose another output name", a.output.display(), s.display());
     }
     let stage = format!("encoding {name}: {}", goal_text(&opts));
-    let e = with_spinner(&stage, || encode_one(&m, &opts, a.codec.default_goal(), &a.output, a.force))?;
-    let r = report_of(&name, &m, &e, &opts, &src, Some(&a.output));
+    let (e, compact) = with_spinner(&stage, || encode_one(&m, &opts, a.codec.default_goal(), &a.output, a.force, a.compact))?;
+    if let Some(note) = compact.as_ref().and_then(|c| c.note.as_ref()) {
+        eprintln!("sibap: note: {note}");
+    }
+    let r = report_of(&name, &m, &e, &opts, &src, Some(&a.output), compact.as_ref());
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
@@ -676,10 +733,13 @@ fn encode_dir(a: &EncodeArgs, opts: &Job) -> anyhow::Result<ExitCode> {
         let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         bar.set_message(name.clone());
         let result = load(f, a.asf.as_deref(), a.fps, a.cm_per_unit)
-            .and_then(|(m, src)| encode_one(&m, opts, a.codec.default_goal(), out, a.force).map(|e| (m, src, e)));
+            .and_then(|(m, src)| encode_one(&m, opts, a.codec.default_goal(), out, a.force, a.compact).map(|e| (m, src, e)));
         match result {
-            Ok((m, src, e)) => {
-                let r = report_of(&name, &m, &e, opts, &src, Some(out));
+            Ok((m, src, (e, compact))) => {
+                if let Some(note) = compact.as_ref().and_then(|c| c.note.as_ref()) {
+                    bar.suspend(|| eprintln!("sibap: note: {note}"));
+                }
+                let r = report_of(&name, &m, &e, opts, &src, Some(out), compact.as_ref());
                 let scale_note = match &src.scale {
                     Some(s) if s.is_inferred() => format!(", scale inferred: {}", s.describe()),
                     _ => String::new(),
@@ -705,7 +765,8 @@ fn encode_dir(a: &EncodeArgs, opts: &Job) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&reports)?);
     } else {
         println!("{}", summary_table(&reports));
-        println!("{}; {}", opts.format_name(), goal_text(opts));
+        let container = if a.compact { "compact containers (SIB 1.5) of " } else { "" };
+        println!("{container}{}; {}", opts.format_name(), goal_text(opts));
     }
     if failed > 0 {
         eprintln!("sibap: {failed} of {} motions failed", files.len());
@@ -868,7 +929,7 @@ pub fn demo(a: DemoArgs) -> anyhow::Result<ExitCode> {
     if opts.predictive.is_some() {
         columns.reverse();
     }
-    let mut r = report_of("built-in demo walk (21 joints, BVH convention, 1 unit = 1 cm)", &m, &e, &opts, &Source::default(), a.output.as_deref());
+    let mut r = report_of("built-in demo walk (21 joints, BVH convention, 1 unit = 1 cm)", &m, &e, &opts, &Source::default(), a.output.as_deref(), None);
     r.encode_seconds = start.elapsed().as_secs_f64();
     if a.json {
         let v = serde_json::json!({ "report": r, "side_by_side": columns });

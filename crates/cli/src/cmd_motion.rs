@@ -288,7 +288,7 @@ pub(crate) fn motion_from_sib_file(path: &Path, skeleton: Option<&Path>, recover
     motion_from_sib(&bytes, &name, &path.display().to_string(), skeleton, recovery)
 }
 
-/// A decoded SIB file as a [`Motion`], in the columns of the motion it was encoded
+/// A decoded SIB or compact file as a [`Motion`], in the columns of the motion it was encoded
 /// from:
 /// - with a skeleton (the `skel` chunk, or `skeleton_file`): every source DOF is the
 ///   motion column of the channel that names it, DOF names `joint.channel` as the
@@ -301,7 +301,7 @@ pub(crate) fn motion_from_sib(bytes: &[u8], name: &str, file: &str, skeleton_fil
     if recovery != Recovery::Strict {
         opts = opts.with_recovery(recovery);
     }
-    let d = sibap::decode(bytes, opts).map_err(|e| anyhow::anyhow!("{file}: {e} (run `sibap validate` for a full report)"))?;
+    let d = crate::cmd_repack::decode_any(bytes, opts).map_err(|e| anyhow::anyhow!("{file}: {e} (run `sibap validate` for a full report)"))?;
     let h = &d.header;
     let big_m = h.source_dofs as usize;
     let frame_rate = sibap_encoder::bridge::frame_rate_from_file(h.frame_rate);
@@ -340,7 +340,10 @@ pub(crate) fn motion_from_sib(bytes: &[u8], name: &str, file: &str, skeleton_fil
             skeleton_from_path(p)?
         }
         (Some((s, _)), None) => sibap_encoder::bridge::skeleton_from_file(s),
-        (None, None) => bail!("{file}: has no skel chunk, so its DOFs have no skeleton: pass --skeleton FILE (a .asf or .bvh with the hierarchy)"),
+        (None, None) => {
+            let why = if sibap::compact::is_compact(bytes) { " (a compact file keeps none)" } else { "" };
+            bail!("{file}: has no skel chunk{why}, so its DOFs have no skeleton: pass --skeleton FILE (a .asf or .bvh with the hierarchy)")
+        }
     };
     let from = skeleton_file.map_or_else(|| "the skel chunk".to_string(), |p| p.display().to_string());
     let mut dof_names: Vec<Option<String>> = vec![None; big_m];

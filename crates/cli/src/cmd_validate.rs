@@ -1,5 +1,6 @@
 //! `sibap validate FILE [--json]`: check a SIB file from any encoder against every
-//! rule of the spec, with warnings and infos (see `sibap::validator`).
+//! rule of the spec, with warnings and infos (see `sibap::validator`); a compact file
+//! (spec 14) through its expansion, its offsets mapped back (`cmd_repack::validate_any`).
 
 use anyhow::Context as _;
 use clap::Args;
@@ -8,9 +9,10 @@ use std::process::ExitCode;
 
 #[derive(Args)]
 pub struct ValidateArgs {
-    /// The SIB file to check.
+    /// The SIB or compact file to check.
     pub file: PathBuf,
-    /// Print the report as JSON (an object with `valid`, counts and `issues`).
+    /// Print the report as JSON (an object with `valid`, counts and `issues`; for a
+    /// compact file also `container: "compact"` and `expansion_bytes`).
     #[arg(long)]
     pub json: bool,
 }
@@ -18,11 +20,11 @@ pub struct ValidateArgs {
 /// Exit status 0 when the file has no error-severity issue, 1 otherwise.
 pub fn validate(a: ValidateArgs) -> anyhow::Result<ExitCode> {
     let bytes = std::fs::read(&a.file).with_context(|| format!("cannot read {}", a.file.display()))?;
-    let report = sibap::validator::validate(&bytes);
+    let v = crate::cmd_repack::validate_any(&bytes);
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        println!("{}", v.to_json()?);
     } else {
-        print!("{}", report.to_text(&a.file.display().to_string()));
+        print!("{}", v.to_text(&a.file.display().to_string()));
     }
-    Ok(if report.valid { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if v.report.valid { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -5,7 +5,8 @@
 //! The original is posed here with the motion crate's forward kinematics (world
 //! positions in centimetres when the skeleton states its scale); the page decodes the
 //! SIB bytes itself with `viewer/sib-decoder.js` and poses them the same way, so what
-//! it shows is what a JavaScript decoder makes of the file.
+//! it shows is what a JavaScript decoder makes of the file. A compact file (spec 14)
+//! is handed to the page as its expansion, the SIB file it stands for.
 
 use anyhow::{bail, Context};
 use base64::Engine as _;
@@ -121,13 +122,23 @@ pub fn build_page(motion: &Motion, name: &str, sib: &[u8], sib_name: &str) -> an
     let positions = fk.positions(motion).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     let scale = fk.cm_per_unit();
 
+    // A compact file goes to the page as its expansion (the page's decoder reads SIB
+    // 1.x); one that does not expand goes as it is, and the page reports its rejection.
+    let (sib, container) = match sibap::compact::is_compact(sib).then(|| sibap::compact::expand(sib, &sibap::Limits::default())) {
+        Some(Ok(expansion)) => {
+            let note = format!("compact file of {} bytes, given to the page as its expansion ({} bytes): ", sib.len(), expansion.len());
+            (std::borrow::Cow::Owned(expansion), note)
+        }
+        _ => (std::borrow::Cow::Borrowed(sib), String::new()),
+    };
+    let sib: &[u8] = &sib;
     // The reference decoder's view of the file: whether it has a skeleton of its own,
     // and a line for the report. A file it rejects still makes a page: the page
     // reports the error and plays the original.
-    let (has_skel, decoded) = match sibap::decode(sib, sibap::DecoderOptions::default()) {
+    let (has_skel, decoded) = match crate::cmd_repack::decode_any(sib, sibap::DecoderOptions::default()) {
         Ok(d) => {
             let h = &d.header;
-            let mut s = format!("SIB 1.{}, {} frames at {} fps, {} DOFs", h.version_minor, h.frame_count, h.frame_rate, h.source_dofs);
+            let mut s = format!("{container}SIB 1.{}, {} frames at {} fps, {} DOFs", h.version_minor, h.frame_count, h.frame_rate, h.source_dofs);
             if h.frame_count as usize != motion.frame_count() {
                 s += &format!(" (the original has {} frames)", motion.frame_count());
             }

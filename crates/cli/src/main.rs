@@ -8,6 +8,7 @@ mod cmd_container;
 mod cmd_encode;
 mod cmd_fuzz;
 mod cmd_motion;
+mod cmd_repack;
 mod cmd_validate;
 mod cmd_view;
 
@@ -30,12 +31,13 @@ enum Command {
     /// Encode a motion file (or every motion in a directory) into SIB. Default: SIB 1.1
     /// predictive, largest joint error at most 0.25 cm; --v1 for the paper's SIB 1.0.
     Encode(cmd_encode::EncodeArgs),
-    /// Decode a SIB file to CSV (header row of DOF names), raw little-endian f32, or a
+    /// Decode a SIB or compact file to CSV (header row of DOF names), raw little-endian f32, or a
     /// motion file (.bvh, .amc + .asf, .bap) with the file's skeleton.
     Decode(cmd_container::DecodeArgs),
-    /// Show a SIB file's header, skeleton and segments.
+    /// Show a SIB file's header, skeleton and segments (a compact file's: its
+    /// expansion's).
     Inspect(cmd_container::InspectArgs),
-    /// Check a SIB file against every rule of the spec.
+    /// Check a SIB or compact file against every rule of the spec.
     Validate(cmd_validate::ValidateArgs),
     /// Summarise a motion file (joints, DOFs, frames, fps, duration, units).
     Info(cmd_motion::InfoArgs),
@@ -48,6 +50,9 @@ enum Command {
     View(cmd_view::ViewArgs),
     /// Compare SIB with the MPEG-4-style baseline and zstd on motion files.
     Compare(cmd_compare::CompareArgs),
+    /// Convert a file between the SIB and compact containers (spec 14), every frame
+    /// kept bit for bit, without decoding to motion.
+    Repack(cmd_repack::RepackArgs),
     /// Check an encoder's SIB file against the motion it encodes: validity, DEF,
     /// maximum and per-joint error in real units, and an optional bound.
     Check(cmd_check::CheckArgs),
@@ -83,6 +88,7 @@ fn main() -> ExitCode {
         Command::Compare(a) => cmd_compare::compare(a),
         Command::View(a) => cmd_view::view(a),
         Command::Check(a) => cmd_check::check(a),
+        Command::Repack(a) => cmd_repack::repack(a),
     };
     match result {
         Ok(code) => code,
