@@ -1,4 +1,4 @@
-// SIB 1.4 decoder in plain JavaScript, written from spec/SIB.md (with the Rust
+// SIB 1.5 decoder (SIB 1.4 files and compact files) in plain JavaScript, written from spec/SIB.md (with the Rust
 // reference, src/container/*.rs, as the tie-breaker). One file, no dependencies, so
 // that `sibap view` can inline it into a self-contained page and Node can run it
 // over the conformance suite (viewer/sib-decode-cli.js).
@@ -925,7 +925,7 @@
    *   frames: n*M binary32 values, frame by frame, source DOF order.
    * @throws {SibError} with .code (spec name), .number and .offset on any rejection.
    */
-  function decode(input, options) {
+  function decodeSib(input, options) {
     const b = input instanceof Uint8Array ? input : new Uint8Array(input);
     const limits = Object.assign({}, DEFAULT_LIMITS, (options && options.limits) || {});
     const len = b.length;
@@ -988,6 +988,216 @@
     }
     const frames = st.out.length === st.total ? st.out : st.out.slice(0, st.total);
     return { header: st.header, skeleton: st.skeleton, frames, ancillary };
+  }
+
+  // ---------------------------------------------------------------- compact files (spec 14)
+  // A compact file (SIB 1.5) is decoded as its expansion, the SIB 1.4 file it stands
+  // for. This reader parses the compact file up to its first fault, builds the
+  // expansion of everything before it with a table of where each byte came from
+  // (14.6's offset map), and decodes that with `decodeSib`. 14.6's order of checks
+  // decides between the two faults: an error the expansion shows before its end came
+  // first (HEAD, or an earlier segment); one at its end only means that the
+  // expansion stops there, so the compact fault stands.
+  const COMPACT_MAGIC = [0x8a, 0x53, 0x49, 0x63];
+  function isCompact(b) {
+    return b.length >= 4 && COMPACT_MAGIC.every((v, i) => b[i] === v);
+  }
+
+  function expandCompact(c, end) {
+    const out = [];
+    const spans = []; // [expansion offset, length, compact offset, copied]
+    function put(bytes, from, copied) {
+      spans.push([out.length, bytes.length, from, copied]);
+      for (const x of bytes) out.push(x);
+    }
+    function le(v, n) {
+      const r = [];
+      for (let i = 0; i < n; i++) r.push(Math.floor(v / 2 ** (8 * i)) & 0xff);
+      return r;
+    }
+    function chunk(type, frameFrom, crcFrom, body) {
+      const start = out.length;
+      put([0, 0, 0, 0], frameFrom, false);
+      put(Array.from(type, (ch) => ch.charCodeAt(0)), frameFrom, false);
+      body();
+      const n = out.length - start - 8;
+      le(n, 4).forEach((x, i) => (out[start + i] = x));
+      put(le(crc32(out, start + 4, out.length), 4), crcFrom, false);
+    }
+    let pos = 4;
+    // 14.2 [R-CMP-3]: a varint ending before `limit`; null if the bytes end inside it.
+    function uvBefore(limit, bound) {
+      const start = pos;
+      let v = 0;
+      for (let i = 0; i < 5; i++) {
+        if (pos >= limit) return null;
+        const byte = c[pos++];
+        v += (byte & 0x7f) * 2 ** (7 * i);
+        if (byte < 0x80) {
+          if ((i > 0 && byte === 0) || v > 0xffffffff || v > bound) fail('BAD_FIELD', start, 'varint not in its shortest form or above ' + bound);
+          return v;
+        }
+      }
+      fail('BAD_FIELD', start, 'varint longer than 5 bytes');
+    }
+    function uv(bound) {
+      const at = pos;
+      const v = uvBefore(end, bound);
+      if (v === null) fail('TRUNCATED', end, 'the compact header ends inside a varint');
+      return [at, v];
+    }
+    function take(n) {
+      if (end - pos < n) fail('TRUNCATED', end, 'the compact header ends inside a field');
+      pos += n;
+      return [pos - n, Array.from(c.subarray(pos - n, pos))];
+    }
+    function gapMask(count, bits) {
+      const mask = new Array(Math.ceil(bits / 8)).fill(0);
+      let next = 0;
+      for (let i = 0; i < count; i++) {
+        const [at, gap] = uv(0xffffffff);
+        const k = next + gap;
+        if (k >= bits) fail('BAD_FIELD', at, 'gap list index ' + k + ' not below ' + bits);
+        mask[k >> 3] |= 1 << (k & 7);
+        next = k + 1;
+      }
+      return mask;
+    }
+    function ones(mask, bits) {
+      let n = 0;
+      for (let k = 0; k < bits; k++) n += (mask[k >> 3] >> (k & 7)) & 1;
+      return n;
+    }
+    const form = take(1)[1][0];
+    const poseForm = (form >> 3) & 3;
+    if (form & 0x80 || poseForm === 3) fail('BAD_FIELD', 4, 'form: bit 7 set or pose form 3');
+    const indexed = (form & 0x20) !== 0;
+    const b = indexed ? uv(255) : [4, 8];
+    const rateNum = uv(0xffffffff);
+    const rateDen = form & 0x40 ? uv(0xffffffff) : [rateNum[0], 1];
+    const n = uv(0xffffffff);
+    const M = uv(65535);
+    const listed = form & 0x02 ? uv(M[1]) : null;
+    const F = indexed ? uv(65535) : [4, 0];
+    const nd = uv(65535);
+    let maskFrom, maskCopied, dofMask;
+    if (listed) {
+      [maskFrom, maskCopied, dofMask] = [listed[0], false, gapMask(listed[1], M[1])];
+    } else {
+      const [at, mask] = take(Math.ceil(M[1] / 8));
+      [maskFrom, maskCopied, dofMask] = [at, true, mask];
+    }
+    const m = ones(dofMask, M[1]);
+    const order = [];
+    if (form & 0x04) for (let j = 0; j < m; j++) order.push(uv(65535));
+    const pose = [];
+    let stored = M[1];
+    if (poseForm === 1) {
+      const [at, mask] = take(Math.ceil(M[1] / 8));
+      pose.push([mask, at, true]);
+      stored = ones(mask, M[1]);
+    } else if (poseForm === 2) {
+      const [at, p] = uv(M[1]);
+      pose.push([gapMask(p, M[1]), at, false]);
+      stored = p;
+    }
+    const [valuesAt, values] = take(4 * stored);
+    pose.push([values, valuesAt, true]);
+
+    put(SIGNATURE, 0, false);
+    const profile = (form & 1) | (form & 0x04 ? 0 : 0x40) | (poseForm ? 0x80 : 0);
+    chunk('HEAD', 4, 4, function () {
+      put([1, 4, profile], 4, false);
+      put([b[1]], b[0], false);
+      put(le(rateNum[1], 4), rateNum[0], false);
+      put(le(rateDen[1], 4), rateDen[0], false);
+      put(le(n[1], 4), n[0], false);
+      put(le(M[1], 2), M[0], false);
+      put(le(m, 2), listed ? listed[0] : maskFrom, false);
+      put(le(F[1], 2), F[0], false);
+      put(le(nd[1], 2), nd[0], false);
+      put(dofMask, maskFrom, maskCopied);
+      for (const [at, k] of order) put(le(k, 2), at, false);
+      for (const [bytes, at, copied] of pose) put(bytes, at, copied);
+    });
+    const result = { bytes: null, spans, fault: null };
+    const count = n[1] >= 2 && nd[1] >= 1 ? Math.ceil((n[1] - 1) / nd[1]) : 0;
+    try {
+      for (let s = 0; s < count; s++) {
+        const s0 = pos;
+        let len;
+        if (s + 1 === count) {
+          if (pos === end) fail('TRUNCATED', end, 'the last segment is empty');
+          len = end - pos;
+        } else {
+          len = uv(0xffffffff)[1];
+          if (len === 0 || len > end - pos) fail('BAD_LENGTH', s0, 'segment length 0 or past the CRC');
+        }
+        const segEnd = pos + len;
+        const mfAt = pos++;
+        const mf = c[mfAt];
+        const mode = mf & 0x0f;
+        let table = [mfAt, 0];
+        if (mode <= 1) {
+          const at = pos;
+          const v = uvBefore(segEnd, 0xffffffff);
+          if (v === null) fail('BAD_LENGTH', s0, 'the segment ends inside table_len');
+          table = [at, v];
+        }
+        const first = 1 + s * nd[1];
+        const rows = Math.min(nd[1], n[1] - first);
+        const bodyAt = pos;
+        chunk('SEGM', s0, segEnd, function () {
+          put(le(first, 4), s0, false);
+          put(le(rows, 2), s0, false);
+          put([mode, mf >> 4], mfAt, false);
+          put(le(table[1], 4), table[0], false);
+          put(Array.from(c.subarray(bodyAt, segEnd)), bodyAt, true);
+        });
+        pos = segEnd;
+      }
+      if (pos !== end) fail('TRAILING_DATA', pos, 'bytes before the CRC after the last field');
+      chunk('DONE', end, end, function () {});
+    } catch (e) {
+      if (!(e instanceof SibError)) throw e;
+      result.fault = e;
+    }
+    result.bytes = Uint8Array.from(out);
+    return result;
+  }
+
+  function compactOffset(spans, o) {
+    let lo = 0, hi = spans.length;
+    while (lo < hi) {
+      const mid = (lo + hi) >> 1;
+      if (spans[mid][0] <= o) lo = mid + 1;
+      else hi = mid;
+    }
+    if (lo === 0) return 0;
+    const [at, len, from, copied] = spans[lo - 1];
+    return copied && o < at + len ? from + (o - at) : from;
+  }
+
+  /** Decode a SIB 1.x or a compact file (spec 14.1: by its first 4 bytes). */
+  function decode(input, options) {
+    const b = input instanceof Uint8Array ? input : new Uint8Array(input);
+    if (!isCompact(b)) {
+      // A proper prefix of the compact magic is a proper prefix of SIB's signature too.
+      return decodeSib(b, options);
+    }
+    if (b.length < 9) fail('TRUNCATED', b.length, 'a compact file has at least 9 bytes');
+    const end = b.length - 4;
+    if (crc32(b, 0, end) !== u32(b, end)) fail('BAD_CRC', end, 'the compact CRC-32 does not match');
+    const x = expandCompact(b, end);
+    try {
+      const r = decodeSib(x.bytes, options);
+      if (x.fault) throw x.fault; // not reached: an expansion without DONE fails
+      return Object.assign(r, { container: 'compact', expansion: x.bytes });
+    } catch (e) {
+      if (!(e instanceof SibError) || e === x.fault) throw e;
+      if (x.fault && e.offset >= x.bytes.length) throw x.fault;
+      throw new SibError(e.code, compactOffset(x.spans, e.offset), e.detail);
+    }
   }
 
   /** Decode without throwing: {ok: true, ...result} or {ok: false, error}. */
@@ -1137,6 +1347,7 @@
   return {
     decode,
     tryDecode,
+    isCompact,
     SibError,
     CODES,
     DEFAULT_LIMITS,
