@@ -8,12 +8,12 @@
 # fuzz/corpus/<target>/ (git-ignored); a crash leaves its input in
 # fuzz/artifacts/<target>/ and fails the script, unless its panic message is that of
 # a known open bug listed in fuzz/open-bugs.txt (then it is reported, not fatal).
-# Total: the build (2-4 min cold on 2 cores, seconds when cached) + 6 x N seconds.
+# Total: the build (2-4 min cold on 2 cores, seconds when cached) + 7 x N seconds.
 set -euo pipefail
 cd "$(dirname "$0")"
 
 SECONDS_PER_TARGET="${1:-${FUZZ_SECONDS:-20}}"
-TARGETS=(decode stream_split differential structured encode motion_text)
+TARGETS=(decode stream_split differential structured encode motion_text compact)
 # Each input at most 64 KiB, each execution at most 10 s, at most 2 GiB RSS.
 FLAGS=(-max_total_time="$SECONDS_PER_TARGET" -max_len=65536 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1)
 

@@ -81,18 +81,21 @@ class MotionDict(TypedDict):
 def decode(data: Data) -> npt.NDArray[np.float32]:
     """Decode a whole SIB file into a float32 array of shape (frame_count, source_dofs).
 
-    ``data`` is the file's bytes or its path. The values are bit-exact (spec 7.1),
+    ``data`` is the file's bytes or its path, SIB 1.x or compact (SIB 1.5: a file
+    beginning with ``8A 53 49 63`` is decoded as compact). The values are bit-exact (spec 7.1),
     frame after frame in source DOF order. Raises ``SibError`` for an invalid file,
     ``OSError`` when a path cannot be read, ``TypeError`` for another kind of object.
     """
 
 def read_header(data: Data) -> Header:
-    """Read and validate only the file's header. Raises ``SibError``."""
+    """Read and validate only the file's header (a compact file: read whole). Raises ``SibError``."""
 
 def validate(data: Data) -> Report:
     """Check a file against every rule of the spec; the report as a dict.
 
-    Never raises for an invalid file: ``report["valid"]`` is False and
+    A compact file (SIB 1.5) is checked through its expansion, offsets mapped back to
+    its bytes; its report also has ``container`` (``"compact"``) and
+    ``expansion_bytes`` (None when it does not expand). Never raises for an invalid file: ``report["valid"]`` is False and
     ``report["issues"]`` says what is wrong, each issue with its code and byte offset.
     """
 

@@ -155,7 +155,9 @@ const char *sibap_status_name(int32_t status);
 // `sibap_decode_into` (`header->value_count` floats).
 //
 // - `data`, `len`: the file's bytes (at least up to the end of `HEAD`); borrowed for
-//   the call only. `data` may be NULL only if `len` is 0.
+//   the call only. `data` may be NULL only if `len` is 0. A compact file (SIB 1.5,
+//   beginning with `8A 53 49 63`, `sibap::compact::read_header`) must be given whole:
+//   its one CRC, checked first, is at its end.
 // - `header`: written on success; caller-allocated; must not be NULL.
 // - `err`: may be NULL; written as for every function.
 //
@@ -168,8 +170,9 @@ int32_t sibap_read_header(const uint8_t *data, size_t len, SibapHeader *header, 
 
 // Decode a whole file held in memory.
 //
-// - `data`, `len`: the whole file; borrowed for the call only. `data` may be NULL
-//   only if `len` is 0.
+// - `data`, `len`: the whole file, SIB 1.x or compact (SIB 1.5: a file beginning
+//   with `8A 53 49 63` is decoded as compact, spec 14.1); borrowed for the call only.
+//   `data` may be NULL only if `len` is 0.
 // - `out`: on success `*out` is set to a new `SibapDecoded` that the caller owns and
 //   must free with `sibap_free_decoded`; on failure `*out` is set to NULL. Must not
 //   be NULL.
@@ -192,7 +195,8 @@ void sibap_free_decoded(SibapDecoded *decoded);
 // Decode a whole file into a caller's buffer of exactly `header.value_count` floats
 // (size it with `sibap_read_header`), without any per-frame allocation.
 //
-// - `data`, `len`: the whole file; borrowed for the call only.
+// - `data`, `len`: the whole file, SIB 1.x or compact (as `sibap_decode`); borrowed
+//   for the call only.
 // - `out`, `out_len`: the caller's buffer and its length in floats; written frame
 //   after frame (source DOF order). On failure its content is unspecified. May be NULL
 //   only if `out_len` is 0.
@@ -220,7 +224,10 @@ SibapDecoder *sibap_decoder_new(void);
 
 // Offer the next `len` bytes of the file. Every frame they complete is queued for
 // `sibap_decoder_next_frame`; the decoder itself holds at most one chunk plus the
-// pose, so pull the queued frames after each feed to keep memory flat.
+// pose, so pull the queued frames after each feed to keep memory flat. A compact
+// file (SIB 1.5, beginning with `8A 53 49 63`) cannot be decoded before its end (its
+// one CRC is there): its bytes are kept, and `sibap_decoder_finish` decodes it and
+// queues its header and frames.
 //
 // - `dec`: a handle from `sibap_decoder_new`; must not be NULL.
 // - `data`, `len`: borrowed for the call only (the decoder copies what it keeps).
@@ -272,7 +279,8 @@ int32_t sibap_decoder_next_frame(SibapDecoder *dec,
 
 // Signal the end of the input. Returns `SIBAP_OK` if the file was complete and valid
 // (`DONE` was read), else `SIBAP_ERR_INVALID_FILE` (`TRUNCATED`, or the earlier
-// error). Queued frames can still be pulled after it.
+// error). Queued frames can still be pulled after it. A compact file is decoded
+// here: its header and its frames (those before a fault, if any) are queued.
 //
 // # Safety
 // `dec` is NULL or a live handle; `err` is NULL or valid.
@@ -286,8 +294,10 @@ int32_t sibap_decoder_finish(SibapDecoder *dec, SibapError *err);
 void sibap_decoder_free(SibapDecoder *dec);
 
 // Validate a file and make a report of every error, warning and info (each with its
-// stable code, byte offset and message). An invalid file is not a failure of this
-// call: it returns `SIBAP_OK` with a report whose `sibap_report_valid` is 0.
+// stable code, byte offset and message). A compact file (SIB 1.5) is validated
+// through its expansion, the offsets mapped back to its own bytes. An invalid file
+// is not a failure of this call: it returns `SIBAP_OK` with a report whose
+// `sibap_report_valid` is 0.
 //
 // - `data`, `len`: the whole file; borrowed for the call only.
 // - `out`: on success `*out` is set to a new report that the caller owns and must

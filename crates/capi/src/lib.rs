@@ -183,6 +183,20 @@ pub struct SibapDecoder {
     dofs: usize,
     /// A panic happened inside this handle: every later call fails.
     poisoned: bool,
+    /// Which container the bytes fed so far are (decided by their first 4 bytes).
+    container: Container,
+}
+
+/// The container of a stream, as far as its first bytes tell (spec 14.1).
+enum Container {
+    /// Fewer than 4 bytes, all a prefix of the compact magic (and so of SIB's
+    /// signature too): held back until the 4th byte decides.
+    Undecided(Vec<u8>),
+    /// SIB 1.x: every byte goes to the streaming decoder.
+    Sib,
+    /// A compact file (SIB 1.5): buffered whole (its one CRC is at its end) and
+    /// decoded by `sibap_decoder_finish`; then its outcome, repeated by later calls.
+    Compact(Vec<u8>, Option<Result<(), SibError>>),
 }
 
 /// A validation report. Opaque; made by `sibap_validate`, freed by `sibap_free_report`.
@@ -366,7 +380,9 @@ pub extern "C" fn sibap_status_name(status: i32) -> *const c_char {
 /// `sibap_decode_into` (`header->value_count` floats).
 ///
 /// - `data`, `len`: the file's bytes (at least up to the end of `HEAD`); borrowed for
-///   the call only. `data` may be NULL only if `len` is 0.
+///   the call only. `data` may be NULL only if `len` is 0. A compact file (SIB 1.5,
+///   beginning with `8A 53 49 63`, `sibap::compact::read_header`) must be given whole:
+///   its one CRC, checked first, is at its end.
 /// - `header`: written on success; caller-allocated; must not be NULL.
 /// - `err`: may be NULL; written as for every function.
 ///
@@ -382,7 +398,9 @@ pub unsafe extern "C" fn sibap_read_header(data: *const u8, len: usize, header: 
         let bytes = unsafe { bytes_arg(data, len, "data") }?;
         // SAFETY: NULL or valid, as documented.
         let Some(out) = (unsafe { header.as_mut() }) else { return null_arg("header") };
-        let h = sibap::read_header(bytes, &options().limits).map_err(Failure::File)?;
+        let limits = options().limits;
+        let h = if sibap::compact::is_compact(bytes) { sibap::compact::read_header(bytes, &limits) } else { sibap::read_header(bytes, &limits) };
+        let h = h.map_err(Failure::File)?;
         *out = SibapHeader::of(&h);
         Ok(SIBAP_OK)
     })
@@ -390,8 +408,9 @@ pub unsafe extern "C" fn sibap_read_header(data: *const u8, len: usize, header: 
 
 /// Decode a whole file held in memory.
 ///
-/// - `data`, `len`: the whole file; borrowed for the call only. `data` may be NULL
-///   only if `len` is 0.
+/// - `data`, `len`: the whole file, SIB 1.x or compact (SIB 1.5: a file beginning
+///   with `8A 53 49 63` is decoded as compact, spec 14.1); borrowed for the call only.
+///   `data` may be NULL only if `len` is 0.
 /// - `out`: on success `*out` is set to a new `SibapDecoded` that the caller owns and
 ///   must free with `sibap_free_decoded`; on failure `*out` is set to NULL. Must not
 ///   be NULL.
@@ -413,7 +432,8 @@ pub unsafe extern "C" fn sibap_decode(data: *const u8, len: usize, out: *mut *mu
         let bytes = unsafe { bytes_arg(data, len, "data") }?;
         // SAFETY: NULL or valid, as documented.
         let Some(slot) = (unsafe { out.as_mut() }) else { return null_arg("out") };
-        let d = sibap::decode(bytes, options()).map_err(Failure::File)?;
+        let d = if sibap::compact::is_compact(bytes) { sibap::compact::decode(bytes, options()) } else { sibap::decode(bytes, options()) };
+        let d = d.map_err(Failure::File)?;
         let values: Box<[f32]> = d.frames.into_boxed_slice();
         let value_count = values.len();
         let frames = Box::into_raw(values) as *mut f32;
@@ -443,7 +463,8 @@ pub unsafe extern "C" fn sibap_free_decoded(decoded: *mut SibapDecoded) {
 /// Decode a whole file into a caller's buffer of exactly `header.value_count` floats
 /// (size it with `sibap_read_header`), without any per-frame allocation.
 ///
-/// - `data`, `len`: the whole file; borrowed for the call only.
+/// - `data`, `len`: the whole file, SIB 1.x or compact (as `sibap_decode`); borrowed
+///   for the call only.
 /// - `out`, `out_len`: the caller's buffer and its length in floats; written frame
 ///   after frame (source DOF order). On failure its content is unspecified. May be NULL
 ///   only if `out_len` is 0.
@@ -463,6 +484,14 @@ pub unsafe extern "C" fn sibap_decode_into(data: *const u8, len: usize, out: *mu
         let bytes = unsafe { bytes_arg(data, len, "data") }?;
         // SAFETY: as above.
         let buf = unsafe { floats_arg(out, out_len, "out") }?;
+        if sibap::compact::is_compact(bytes) {
+            let h = compact_decode_into(bytes, buf)?;
+            // SAFETY: NULL or valid, as documented.
+            if let Some(hd) = unsafe { header.as_mut() } {
+                *hd = SibapHeader::of(&h);
+            }
+            return Ok(SIBAP_OK);
+        }
         let h = match sibap::decode_into(bytes, buf, options()) {
             Ok(d) => d.header,
             Err(sibap::DecodeIntoError::File(e)) => return Err(Failure::File(e)),
@@ -478,6 +507,26 @@ pub unsafe extern "C" fn sibap_decode_into(data: *const u8, len: usize, out: *mu
         }
         Ok(SIBAP_OK)
     })
+}
+
+/// `sibap_decode_into` of a compact file, in the steps of SIB 1.x's: the header, the
+/// buffer's size against it, then the frames pushed into `buf`.
+fn compact_decode_into(bytes: &[u8], buf: &mut [f32]) -> Result<FileHeader, Failure> {
+    let h = sibap::compact::read_header(bytes, &options().limits).map_err(Failure::File)?;
+    let (needed, m) = (h.frame_count as u64 * h.source_dofs as u64, h.source_dofs as usize);
+    if needed != buf.len() as u64 {
+        return api(SIBAP_ERR_BUFFER_SIZE, format!("the output buffer holds {} floats; the file decodes to {needed}", buf.len()));
+    }
+    sibap::compact::decode_events(bytes, options(), &mut |e| {
+        if let Event::Frame { index, values } = e {
+            let at = index as usize * m;
+            if let Some(row) = buf.get_mut(at..at + values.len()) {
+                row.copy_from_slice(values);
+            }
+        }
+    })
+    .map_err(Failure::File)?;
+    Ok(h)
 }
 
 // ---------------------------------------------------------------------------------
@@ -498,6 +547,7 @@ pub extern "C" fn sibap_decoder_new() -> *mut SibapDecoder {
             indices: Default::default(),
             dofs: 0,
             poisoned: false,
+            container: Container::Undecided(Vec::new()),
         }))
     })
     .unwrap_or(std::ptr::null_mut())
@@ -523,7 +573,10 @@ fn with_decoder(dec: *mut SibapDecoder, err: *mut SibapError, f: impl FnOnce(&mu
 
 /// Offer the next `len` bytes of the file. Every frame they complete is queued for
 /// `sibap_decoder_next_frame`; the decoder itself holds at most one chunk plus the
-/// pose, so pull the queued frames after each feed to keep memory flat.
+/// pose, so pull the queued frames after each feed to keep memory flat. A compact
+/// file (SIB 1.5, beginning with `8A 53 49 63`) cannot be decoded before its end (its
+/// one CRC is there): its bytes are kept, and `sibap_decoder_finish` decodes it and
+/// queues its header and frames.
 ///
 /// - `dec`: a handle from `sibap_decoder_new`; must not be NULL.
 /// - `data`, `len`: borrowed for the call only (the decoder copies what it keeps).
@@ -546,21 +599,55 @@ pub unsafe extern "C" fn sibap_decoder_feed(dec: *mut SibapDecoder, data: *const
             d.queue.drain(..d.start);
             d.start = 0;
         }
-        let SibapDecoder { inner, header, queue, indices, dofs, .. } = d;
-        let result = inner.feed(bytes, &mut |ev| match ev {
-            Event::Header(h) => {
-                *header = Some(SibapHeader::of(h));
-                *dofs = h.source_dofs as usize;
+        let held = match &mut d.container {
+            Container::Sib => None,
+            Container::Compact(kept, None) => {
+                kept.extend_from_slice(bytes);
+                return Ok(SIBAP_OK);
             }
-            Event::Frame { index, values } => {
-                queue.extend_from_slice(values);
-                indices.push_back(index);
+            Container::Compact(_, Some(Err(e))) => return Err(Failure::File(e.clone())),
+            Container::Compact(_, Some(Ok(()))) => return api(SIBAP_ERR_STATE, "the compact file was finished: no byte may follow"),
+            Container::Undecided(prefix) => {
+                prefix.extend_from_slice(bytes);
+                let n = prefix.len().min(sibap::compact::MAGIC.len());
+                if prefix[..n] != sibap::compact::MAGIC[..n] {
+                    Some(std::mem::take(prefix))
+                } else if n == sibap::compact::MAGIC.len() {
+                    d.container = Container::Compact(std::mem::take(prefix), None);
+                    return Ok(SIBAP_OK);
+                } else {
+                    return Ok(SIBAP_OK);
+                }
             }
-            _ => {}
-        });
-        result.map_err(Failure::File)?;
-        Ok(SIBAP_OK)
+        };
+        if let Some(prefix) = held {
+            d.container = Container::Sib;
+            return feed_sib(d, &prefix);
+        }
+        feed_sib(d, bytes)
     })
+}
+
+/// Queue the header and frames of a decoder's events.
+fn queue_event(header: &mut Option<SibapHeader>, dofs: &mut usize, queue: &mut Vec<f32>, indices: &mut std::collections::VecDeque<u32>, ev: Event<'_>) {
+    match ev {
+        Event::Header(h) => {
+            *header = Some(SibapHeader::of(h));
+            *dofs = h.source_dofs as usize;
+        }
+        Event::Frame { index, values } => {
+            queue.extend_from_slice(values);
+            indices.push_back(index);
+        }
+        _ => {}
+    }
+}
+
+/// SIB 1.x bytes to the streaming decoder.
+fn feed_sib(d: &mut SibapDecoder, bytes: &[u8]) -> Result<i32, Failure> {
+    let SibapDecoder { inner, header, queue, indices, dofs, .. } = d;
+    inner.feed(bytes, &mut |ev| queue_event(header, dofs, queue, indices, ev)).map_err(Failure::File)?;
+    Ok(SIBAP_OK)
 }
 
 /// Copy the header into `*header` once `HEAD` has been read.
@@ -638,13 +725,33 @@ pub unsafe extern "C" fn sibap_decoder_next_frame(dec: *mut SibapDecoder, out: *
 
 /// Signal the end of the input. Returns `SIBAP_OK` if the file was complete and valid
 /// (`DONE` was read), else `SIBAP_ERR_INVALID_FILE` (`TRUNCATED`, or the earlier
-/// error). Queued frames can still be pulled after it.
+/// error). Queued frames can still be pulled after it. A compact file is decoded
+/// here: its header and its frames (those before a fault, if any) are queued.
 ///
 /// # Safety
 /// `dec` is NULL or a live handle; `err` is NULL or valid.
 #[no_mangle]
 pub unsafe extern "C" fn sibap_decoder_finish(dec: *mut SibapDecoder, err: *mut SibapError) -> i32 {
     with_decoder(dec, err, |d| {
+        match &mut d.container {
+            Container::Sib => {}
+            // Fewer than 4 bytes: the streaming decoder says TRUNCATED at their length,
+            // as the compact reader would.
+            Container::Undecided(prefix) => {
+                let prefix = std::mem::take(prefix);
+                d.container = Container::Sib;
+                feed_sib(d, &prefix)?;
+            }
+            Container::Compact(kept, outcome) => {
+                if outcome.is_none() {
+                    let SibapDecoder { header, queue, indices, dofs, .. } = d;
+                    let r = sibap::compact::decode_events(kept, options(), &mut |ev| queue_event(header, dofs, queue, indices, ev));
+                    *kept = Vec::new();
+                    *outcome = Some(r);
+                }
+                return outcome.clone().expect("decoded above").map(|()| SIBAP_OK).map_err(Failure::File);
+            }
+        }
         d.inner.finish().map_err(Failure::File)?;
         Ok(SIBAP_OK)
     })
@@ -667,9 +774,39 @@ pub unsafe extern "C" fn sibap_decoder_free(dec: *mut SibapDecoder) {
 // ---------------------------------------------------------------------------------
 // Validation
 
+/// The validator's report on a SIB file, or on a compact file as `sibap validate`
+/// makes it: the error that stops its expansion at its compact offset, else the report
+/// on the expansion with every offset mapped to the compact byte it came from.
+fn validate_any(bytes: &[u8]) -> sibap::validator::Report {
+    use sibap::validator::{validate, Issue, Severity};
+    if !sibap::compact::is_compact(bytes) {
+        return validate(bytes);
+    }
+    match sibap::compact::expand(bytes, &options().limits) {
+        Err(e) => {
+            let mut report = validate(bytes);
+            report.issues = vec![Issue { code: e.code.name().to_string(), severity: Severity::Error, offset: e.offset, message: e.message }];
+            report.valid = false;
+            (report.errors, report.warnings, report.infos) = (1, 0, 0);
+            report
+        }
+        Ok(expansion) => {
+            let mut report = validate(&expansion);
+            let at: Vec<u64> = report.issues.iter().map(|i| i.offset).collect();
+            for (issue, offset) in report.issues.iter_mut().zip(sibap::compact::compact_offsets(bytes, &at)) {
+                issue.offset = offset;
+            }
+            report.issues.sort_by_key(|i| (i.severity, i.offset));
+            report
+        }
+    }
+}
+
 /// Validate a file and make a report of every error, warning and info (each with its
-/// stable code, byte offset and message). An invalid file is not a failure of this
-/// call: it returns `SIBAP_OK` with a report whose `sibap_report_valid` is 0.
+/// stable code, byte offset and message). A compact file (SIB 1.5) is validated
+/// through its expansion, the offsets mapped back to its own bytes. An invalid file
+/// is not a failure of this call: it returns `SIBAP_OK` with a report whose
+/// `sibap_report_valid` is 0.
 ///
 /// - `data`, `len`: the whole file; borrowed for the call only.
 /// - `out`: on success `*out` is set to a new report that the caller owns and must
@@ -689,7 +826,7 @@ pub unsafe extern "C" fn sibap_validate(data: *const u8, len: usize, out: *mut *
         let bytes = unsafe { bytes_arg(data, len, "data") }?;
         // SAFETY: NULL or valid, as documented.
         let Some(slot) = (unsafe { out.as_mut() }) else { return null_arg("out") };
-        let r = sibap::validator::validate(bytes);
+        let r = validate_any(bytes);
         let cstr = |s: &str| CString::new(s.replace('\0', "?")).unwrap_or_default();
         let issues = r
             .issues

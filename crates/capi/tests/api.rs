@@ -45,6 +45,91 @@ fn whole_and_into_decoding() {
     assert!(error_message(&err).contains("decodes to 6"), "{}", error_message(&err));
 }
 
+/// A compact file (SIB 1.5) through the whole-file functions and the streaming handle
+/// (which decodes it at finish): the frames of the SIB file it was written from; its
+/// faults with the compact reader's code and offset.
+#[test]
+fn compact_files_decode_whole_into_and_streamed() {
+    let sib = sibap::doc_example_file();
+    let want = sibap::decode(&sib, Default::default()).unwrap().frames;
+    let file = sibap::SibFile::read(&sib, &Default::default()).unwrap();
+    let bytes = sibap::compact::write(&file, sibap::compact::Streams::Smallest).unwrap().bytes;
+    assert!(sibap::compact::is_compact(&bytes) && bytes.len() < sib.len());
+    let mut err = SibapError::new();
+    let mut d: *mut SibapDecoded = null_mut();
+    assert_eq!(unsafe { sibap_decode(bytes.as_ptr(), bytes.len(), &mut d, &mut err) }, SIBAP_OK, "{}", error_message(&err));
+    let dd = unsafe { &*d };
+    let got = unsafe { std::slice::from_raw_parts(dd.frames, dd.value_count) };
+    assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+    assert_eq!((dd.header.frame_count, dd.header.source_dofs, dd.header.value_count), (3, 2, 6));
+    unsafe { sibap_free_decoded(d) };
+
+    let mut h = SibapHeader::default();
+    assert_eq!(unsafe { sibap_read_header(bytes.as_ptr(), bytes.len(), &mut h, &mut err) }, SIBAP_OK);
+    assert_eq!((h.frame_count, h.source_dofs, h.value_count), (3, 2, 6));
+    let mut out = vec![0f32; h.value_count as usize];
+    assert_eq!(unsafe { sibap_decode_into(bytes.as_ptr(), bytes.len(), out.as_mut_ptr(), out.len(), null_mut(), &mut err) }, SIBAP_OK);
+    assert_eq!(out, want);
+    assert_eq!(unsafe { sibap_decode_into(bytes.as_ptr(), bytes.len(), out.as_mut_ptr(), 5, null_mut(), &mut err) }, SIBAP_ERR_BUFFER_SIZE);
+    assert!(error_message(&err).contains("decodes to 6"), "{}", error_message(&err));
+
+    // Validation: valid, as its expansion is.
+    let mut report: *mut SibapReport = null_mut();
+    assert_eq!(unsafe { sibap_validate(bytes.as_ptr(), bytes.len(), &mut report, &mut err) }, SIBAP_OK);
+    assert_eq!(unsafe { sibap_report_valid(report) }, 1);
+    unsafe { sibap_free_report(report) };
+
+    // Streaming, byte by byte: nothing before the end (the CRC is there), then at
+    // finish the header and every frame.
+    let dec = sibap_decoder_new();
+    for b in &bytes {
+        assert_eq!(unsafe { sibap_decoder_feed(dec, b, 1, &mut err) }, SIBAP_OK);
+    }
+    assert_eq!(unsafe { sibap_decoder_header(dec, &mut h, &mut err) }, SIBAP_PENDING);
+    assert_eq!(unsafe { sibap_decoder_frames_ready(dec) }, 0);
+    assert_eq!(unsafe { sibap_decoder_finish(dec, &mut err) }, SIBAP_OK, "{}", error_message(&err));
+    assert_eq!(unsafe { sibap_decoder_header(dec, &mut h, &mut err) }, SIBAP_OK);
+    assert_eq!((h.frame_count, h.source_dofs), (3, 2));
+    let mut pulled = vec![];
+    let mut frame = [0f32; 2];
+    let mut index = 0u32;
+    while unsafe { sibap_decoder_next_frame(dec, frame.as_mut_ptr(), 2, &mut index, &mut err) } == SIBAP_OK {
+        assert_eq!(index as usize, pulled.len() / 2);
+        pulled.extend_from_slice(&frame);
+    }
+    assert_eq!(pulled, want);
+    assert_eq!(unsafe { sibap_decoder_feed(dec, bytes.as_ptr(), 1, &mut err) }, SIBAP_ERR_STATE, "no byte after the end");
+    unsafe { sibap_decoder_free(dec) };
+
+    // A byte changed under the CRC: BAD_CRC at the CRC (spec 14.3), from every function.
+    let mut bad = bytes.clone();
+    bad[5] ^= 1;
+    let crc_at = (bad.len() - 4) as u64;
+    let e = sibap::compact::decode(&bad, Default::default()).unwrap_err();
+    assert_eq!((e.code, e.offset), (sibap::ErrorCode::BadCrc, crc_at));
+    assert_eq!(unsafe { sibap_decode(bad.as_ptr(), bad.len(), &mut d, &mut err) }, SIBAP_ERR_INVALID_FILE);
+    assert!(d.is_null());
+    assert_eq!((error_code_name(&err), err.offset), ("BAD_CRC", crc_at));
+    assert_eq!(unsafe { sibap_read_header(bad.as_ptr(), bad.len(), &mut h, &mut err) }, SIBAP_ERR_INVALID_FILE);
+    assert_eq!((error_code_name(&err), err.offset), ("BAD_CRC", crc_at));
+    assert_eq!(unsafe { sibap_decode_into(bad.as_ptr(), bad.len(), out.as_mut_ptr(), out.len(), null_mut(), &mut err) }, SIBAP_ERR_INVALID_FILE);
+    assert_eq!((error_code_name(&err), err.offset), ("BAD_CRC", crc_at));
+    assert_eq!(unsafe { sibap_validate(bad.as_ptr(), bad.len(), &mut report, &mut err) }, SIBAP_OK);
+    assert_eq!(unsafe { sibap_report_valid(report) }, 0);
+    let mut issue = SibapIssue { severity: -1, code: null(), offset: 0, message: null() };
+    assert_eq!(unsafe { sibap_report_issue(report, 0, &mut issue, &mut err) }, SIBAP_OK);
+    assert_eq!((cstr(issue.code), issue.offset), ("BAD_CRC".to_string(), crc_at));
+    unsafe { sibap_free_report(report) };
+    let dec = sibap_decoder_new();
+    assert_eq!(unsafe { sibap_decoder_feed(dec, bad.as_ptr(), bad.len(), &mut err) }, SIBAP_OK);
+    assert_eq!(unsafe { sibap_decoder_finish(dec, &mut err) }, SIBAP_ERR_INVALID_FILE);
+    assert_eq!((error_code_name(&err), err.offset), ("BAD_CRC", crc_at));
+    assert_eq!(unsafe { sibap_decoder_finish(dec, &mut err) }, SIBAP_ERR_INVALID_FILE, "a failed decoder stays failed");
+    assert_eq!(unsafe { sibap_decoder_feed(dec, bad.as_ptr(), 1, &mut err) }, SIBAP_ERR_INVALID_FILE);
+    assert_eq!((error_code_name(&err), err.offset), ("BAD_CRC", crc_at));
+    unsafe { sibap_decoder_free(dec) };
+}
+
 #[test]
 fn invalid_files_give_code_name_and_offset() {
     let mut bytes = sibap::doc_example_file();

@@ -116,8 +116,10 @@ fn f32_array<'py>(py: Python<'py>, n: usize, m: usize, fill: impl FnOnce(&mut [f
 
 /// decode(data) -> numpy.ndarray
 ///
-/// Decode a whole SIB file. ``data``: the file's bytes (``bytes``, ``bytearray``, a
-/// buffer) or its path (``str`` / ``os.PathLike``). Returns a float32 array of shape
+/// Decode a whole SIB file, SIB 1.x or compact (SIB 1.5: a file beginning with
+/// ``8A 53 49 63`` is decoded as compact, spec 14.1). ``data``: the file's bytes
+/// (``bytes``, ``bytearray``, a buffer) or its path (``str`` / ``os.PathLike``).
+/// Returns a float32 array of shape
 /// ``(frame_count, source_dofs)``: frame after frame, source DOF order, bit-exact
 /// (spec 7.1). Raises ``SibError`` (code, offset, message) for an invalid file and
 /// ``OSError`` when a path cannot be read. The default limits of spec 8 apply.
@@ -126,6 +128,15 @@ fn decode<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py,
     let input = input(data)?;
     let bytes = input.bytes();
     let opts = DecoderOptions::default();
+    if sibap::compact::is_compact(bytes) {
+        // Expanded chunk by chunk into the reference decoder (its CRC, at its end, first).
+        let d = py.detach(|| sibap::compact::decode(bytes, opts)).map_err(|e| sib_error(py, &e))?;
+        let (n, m) = (d.header.frame_count as usize, d.header.source_dofs as usize);
+        return f32_array(py, n, m, |out| {
+            out.copy_from_slice(&d.frames);
+            Ok(())
+        });
+    }
     let header = sibap::read_header(bytes, &opts.limits).map_err(|e| sib_error(py, &e))?;
     let (n, m) = (header.frame_count as usize, header.source_dofs as usize);
     f32_array(py, n, m, |out| {
@@ -144,11 +155,16 @@ fn decode<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py,
 /// Read and validate only the file's header (``HEAD``). Returns a dict with
 /// ``version``, ``profile``, ``pose_masked``, ``columns_sorted``, ``index_bits``, ``frame_rate`` (num, den), ``fps``,
 /// ``frame_count``, ``source_dofs``, ``coded_dofs``, ``fdf``, ``segment_frames``,
-/// ``column_order`` and ``initial_pose``. Raises ``SibError``.
+/// ``column_order`` and ``initial_pose``. Raises ``SibError``. A compact file (SIB
+/// 1.5) must be whole (its one CRC, checked first, is at its end): the header of the
+/// SIB 1.x file it stands for (version 1.4).
 #[pyfunction]
 fn read_header<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
     let input = input(data)?;
-    let h = sibap::read_header(input.bytes(), &DecoderOptions::default().limits).map_err(|e| sib_error(py, &e))?;
+    let bytes = input.bytes();
+    let limits = DecoderOptions::default().limits;
+    let h = if sibap::compact::is_compact(bytes) { sibap::compact::read_header(bytes, &limits) } else { sibap::read_header(bytes, &limits) };
+    let h = h.map_err(|e| sib_error(py, &e))?;
     let d = PyDict::new(py);
     d.set_item("version", format!("{}.{}", sibap::format::VERSION_MAJOR, h.version_minor))?;
     d.set_item("profile", h.profile as u8)?;
@@ -175,7 +191,9 @@ fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
 
 /// validate(data) -> dict
 ///
-/// Check a SIB file against every rule of the spec. Never raises for an invalid file:
+/// Check a SIB file against every rule of the spec (a compact file: its expansion, the
+/// offsets mapped back to the compact bytes, with ``container`` ``"compact"`` and
+/// ``expansion_bytes``, as ``sibap validate`` does). Never raises for an invalid file:
 /// returns the report as a dict: ``valid`` (bool), ``errors``, ``warnings``,
 /// ``infos`` (counts), ``file_size``, ``spec``, ``validator``, ``summary`` (what the
 /// file holds, or None) and ``issues``: a list of dicts with ``severity``
@@ -185,8 +203,45 @@ fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
 fn validate<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let input = input(data)?;
     let bytes = input.bytes();
-    let json = py.detach(|| serde_json::to_string(&sibap::validator::validate(bytes))).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    json_loads(py, &json)
+    let (report, expansion) = py.detach(|| validate_any(bytes));
+    let json = serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let d = json_loads(py, &json)?;
+    if let Some(expansion_bytes) = expansion {
+        d.set_item("container", "compact")?;
+        d.set_item("expansion_bytes", expansion_bytes)?;
+    }
+    Ok(d)
+}
+
+/// The validator's report on a SIB file, or on a compact file (`Some` of its
+/// expansion's size, `None` if it does not expand) as `sibap validate` makes it: the
+/// error that stops its expansion at its compact offset, else the report on the
+/// expansion with every offset mapped to the compact byte it came from.
+fn validate_any(bytes: &[u8]) -> (sibap::validator::Report, Option<Option<u64>>) {
+    use sibap::validator::{validate, Issue, Severity};
+    if !sibap::compact::is_compact(bytes) {
+        return (validate(bytes), None);
+    }
+    match sibap::compact::expand(bytes, &sibap::Limits::default()) {
+        Err(e) => {
+            let mut report = validate(bytes);
+            report.issues = vec![Issue { code: e.code.name().to_string(), severity: Severity::Error, offset: e.offset, message: e.message }];
+            report.valid = false;
+            (report.errors, report.warnings, report.infos) = (1, 0, 0);
+            report.summary = None;
+            (report, Some(None))
+        }
+        Ok(expansion) => {
+            let mut report = validate(&expansion);
+            let at: Vec<u64> = report.issues.iter().map(|i| i.offset).collect();
+            for (issue, offset) in report.issues.iter_mut().zip(sibap::compact::compact_offsets(bytes, &at)) {
+                issue.offset = offset;
+            }
+            report.issues.sort_by_key(|i| (i.severity, i.offset));
+            report.file_size = bytes.len() as u64;
+            (report, Some(Some(expansion.len() as u64)))
+        }
+    }
 }
 
 fn frame_rate(obj: &Bound<'_, PyAny>) -> PyResult<FrameRate> {

@@ -5,6 +5,8 @@ import os
 import pathlib
 import pickle
 import re
+import struct
+import zlib
 
 import numpy as np
 import pytest
@@ -157,6 +159,55 @@ def test_exceptions_carry_code_offset_and_message():
     err = sibap.SibError("BAD_CRC", 118, "chunk CRC does not match")
     assert str(err) == "BAD_CRC at byte 118: chunk CRC does not match"
     assert sibap.SibError.__module__ == "sibap"
+
+
+# ---------------------------------------------------------------------------------
+# Compact files (SIB 1.5)
+
+
+def sib_chunk(kind, payload):
+    return struct.pack("<I", len(payload)) + kind + payload + struct.pack("<I", zlib.crc32(kind + payload))
+
+
+def doc_example_sib():
+    """The format crate's doc example (2 DOFs, 3 frames, one dense segment), by hand."""
+    head = bytes([1, 0, 0, 8]) + struct.pack("<IIIHHHH", 30, 1, 3, 2, 2, 1, 2) + bytes([0b11])
+    head += struct.pack("<HHff", 0, 1, 0.0, 10.0)
+    segm = struct.pack("<IHBBI", 1, 2, 0, 0, 2) + struct.pack("<ff", -1.0, 2.0) + struct.pack("<fBfB", 0.5, 1, 0.25, 0)
+    return b"\x8aSIB\r\n\x1a\n" + sib_chunk(b"HEAD", head) + sib_chunk(b"SEGM", segm) + sib_chunk(b"DONE", b"")
+
+
+def doc_example_compact():
+    """The same file as a compact file, by hand from the layout of spec 14: form 0x20
+    (index_bits and fdf written, dof_mask, sorted columns, the whole pose), then
+    index_bits, rate_num, frame_count, M, fdf, segment_frames as varints, the mask, the
+    pose; one segment: mode_flags, table_len, the SEGM payload after its offset 12; CRC."""
+    body = b"\x8aSIc" + bytes([0x20, 8, 30, 3, 2, 1, 2, 0b11]) + struct.pack("<ff", 0.0, 10.0)
+    body += bytes([0x00, 2]) + struct.pack("<ff", -1.0, 2.0) + struct.pack("<fBfB", 0.5, 1, 0.25, 0)
+    return body + struct.pack("<I", zlib.crc32(body))
+
+
+def test_compact_files_decode_to_their_sib_files_frames(tmp_path):
+    sib, compact = doc_example_sib(), doc_example_compact()
+    want = sibap.decode(sib)
+    assert want.shape == (3, 2)
+    assert sibap.decode(compact).tobytes() == want.tobytes()
+    path = tmp_path / "doc.sibc"
+    path.write_bytes(compact)
+    assert sibap.decode(path).tobytes() == want.tobytes()
+    h = sibap.read_header(compact)
+    assert (h["frame_count"], h["source_dofs"], h["fdf"], h["version"]) == (3, 2, 1, "1.4")
+    report = sibap.validate(compact)
+    assert report["valid"] and report["container"] == "compact" and report["file_size"] == len(compact)
+    # A byte changed under the CRC: BAD_CRC at the CRC, the last 4 bytes.
+    bad = bytearray(compact)
+    bad[6] ^= 1
+    with pytest.raises(sibap.SibError) as info:
+        sibap.decode(bytes(bad))
+    assert (info.value.code, info.value.offset) == ("BAD_CRC", len(compact) - 4)
+    report = sibap.validate(bytes(bad))
+    assert not report["valid"] and report["expansion_bytes"] is None
+    assert [(i["code"], i["offset"]) for i in report["issues"]] == [("BAD_CRC", len(compact) - 4)]
 
 
 # ---------------------------------------------------------------------------------

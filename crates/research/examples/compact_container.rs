@@ -1,19 +1,22 @@
-//! The candidate compact container (`sibap_research::compact`, issue 14 part 4)
-//! against SIB 1.x and the baseline: each file is encoded as `sibap encode
-//! --predictive` does (DEF <= 2 degrees for BAP, 2 cm with a skeleton), written as a
-//! compact file with mode-2 streams only and with mode 3 where it is smaller, and
-//! decoded back through its expansion (the frames must be the SIB file's, bit for
-//! bit). The baseline is matched to the SIB file's DEF with lever-weighted steps, as
-//! `examples/bap_header.rs` and `examples/predictive_ratio.rs` do. Sizes leave the
-//! `skel` chunk out on both sides (a compact file carries none).
+//! The compact container (`sibap::compact`, SIB 1.5) against SIB 1.x and the
+//! baseline: each file is encoded as `sibap encode --predictive` does (DEF <= 2
+//! degrees for BAP, 2 cm with a skeleton), written as a compact file by the format
+//! crate's writer with its segments kept in mode 2 (`Streams::Keep`: the encoder
+//! writes rANS) and with each predictive segment in mode 3 where that is smaller
+//! (`Streams::Smallest`), and decoded back with `sibap::compact::decode` (the frames
+//! must be the SIB file's, bit for bit). The baseline is matched to the SIB file's DEF
+//! with lever-weighted steps, as `examples/bap_header.rs` and
+//! `examples/predictive_ratio.rs` do. Sizes leave the `skel` chunk out on both sides
+//! (a compact file carries none).
 //!
 //! ```sh
 //! cargo run --release -p sibap-research --example compact_container -- ../shared/corpus/bap/*.bap
 //! cargo run --release -p sibap-research --example compact_container -- ../shared/corpus/amc/*.amc ../shared/corpus/bvh/*.bvh
 //! ```
 
+use sibap::compact::{self, Streams};
+use sibap::SibFile;
 use sibap_encoder::predictive::{encode_predictive, PredictiveOptions};
-use sibap_research::compact::{self, StreamChoice};
 use sibap_research::evaluation::{compared_bytes, lever_baseline_at_def_of};
 use std::path::Path;
 
@@ -38,10 +41,11 @@ fn main() {
         let sib = compared_bytes(&out) as usize;
         let base = lever_baseline_at_def_of(&m, &out).unwrap_or_else(|e| fail(format!("{p}: {e}"))).encoded.bytes.len();
         let frames = sibap::decode(&out.bytes, Default::default()).unwrap_or_else(|e| fail(format!("{p}: {e}"))).frames;
+        let file = SibFile::read(&out.bytes, &Default::default()).unwrap_or_else(|e| fail(format!("{p}: {e}")));
         let mut sizes = [0usize; 2];
-        for (i, choice) in [StreamChoice::Rans, StreamChoice::Smaller].into_iter().enumerate() {
-            let c = compact::to_compact(&out.bytes, choice).unwrap_or_else(|e| fail(format!("{p}: {e}")));
-            let decoded = compact::decode(&c.bytes).unwrap_or_else(|e| fail(format!("{p}: compact file: {e}")));
+        for (i, streams) in [Streams::Keep, Streams::Smallest].into_iter().enumerate() {
+            let c = compact::write(&file, streams).unwrap_or_else(|e| fail(format!("{p}: {e}")));
+            let decoded = compact::decode(&c.bytes, Default::default()).unwrap_or_else(|e| fail(format!("{p}: compact file: {e}"))).frames;
             if decoded.iter().map(|v| v.to_bits()).ne(frames.iter().map(|v| v.to_bits())) {
                 fail(format!("{p}: the compact file decodes to other frames than the SIB file"));
             }
@@ -53,7 +57,7 @@ fn main() {
         total_sib += sib;
         total_compact += sizes[1];
         let name = Path::new(p).file_name().map_or(p.clone(), |n| n.to_string_lossy().into_owned());
-        let h = sibap::read_header(&out.bytes, &Default::default()).unwrap_or_else(|e| fail(format!("{p}: {e}")));
+        let h = &file.header;
         println!(
             "| {name} | {} | {} | {} | {sib} | {} | {} | {base} | {r_sib:.3} | {r_compact:.3} |",
             h.frame_count,

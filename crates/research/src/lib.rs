@@ -3,6 +3,5 @@
 //! Not published; nothing in the format or encoder crates depends on it.
 
 pub mod baseline;
-pub mod compact;
 pub mod evaluation;
 pub mod prefix_mode;
