@@ -195,6 +195,27 @@ pub use limits::Limits;
 pub use model::{AncillaryChunk, Segment, SegmentBody, SibFile};
 pub use skel::Skeleton;
 
+/// Decode a whole file of either container (spec 14.1): a compact file (SIB 1.5,
+/// [`compact::decode`]) when it begins with the compact magic, else a SIB 1.x file
+/// ([`decode`]).
+pub fn decode_any(bytes: &[u8], opts: DecoderOptions) -> Result<Decoded, SibError> {
+    if compact::is_compact(bytes) {
+        compact::decode(bytes, opts)
+    } else {
+        decode(bytes, opts)
+    }
+}
+
+/// The validated header of a file of either container ([`compact::read_header`] or
+/// [`read_header`]).
+pub fn read_header_any(bytes: &[u8], limits: &Limits) -> Result<FileHeader, SibError> {
+    if compact::is_compact(bytes) {
+        compact::read_header(bytes, limits)
+    } else {
+        read_header(bytes, limits)
+    }
+}
+
 /// The file of the crate-level examples (two DOFs, three frames, one dense segment),
 /// written byte by byte from the spec's layout tables.
 #[doc(hidden)]

@@ -118,6 +118,10 @@ pub struct Report {
     pub warnings: usize,
     /// Infos.
     pub infos: usize,
+    #[cfg_attr(feature = "serde", serde(flatten))]
+    /// A compact file (spec 14): what its expansion is. Offsets in `issues` are the
+    /// compact file's; `summary` describes the expansion.
+    pub compact: Option<CompactSummary>,
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     /// What the file holds, when both readers accepted it.
     pub summary: Option<Summary>,
@@ -125,6 +129,16 @@ pub struct Report {
     /// [`MAX_SEGMENT_ISSUES_PER_CODE`] of one code and then one issue of that code
     /// that counts the rest (which `errors`, `warnings` and `infos` include).
     pub issues: Vec<Issue>,
+}
+
+/// What [`Report::compact`] says of a compact file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct CompactSummary {
+    /// `"compact"`: in JSON, the report of a compact file says so first.
+    pub container: &'static str,
+    /// The size of its SIB 1.x expansion (spec 14.5), when it expands.
+    pub expansion_bytes: Option<u64>,
 }
 
 /// Every non-error issue code with its severity and meaning. Error issues use the
@@ -270,6 +284,9 @@ impl ModelPass {
 /// row) and O(M): neither reader holds the decoded frames, and each decodes them
 /// once.
 pub fn validate_with(bytes: &[u8], limits: &Limits) -> Report {
+    if crate::compact::is_compact(bytes) {
+        return validate_compact(bytes, limits);
+    }
     let mut issues = Vec::new();
     let mut summary = None;
     let (chunks, _) = list_chunks(bytes, limits);
@@ -318,9 +335,65 @@ pub fn validate_with(bytes: &[u8], limits: &Limits) -> Report {
         errors,
         warnings: count(Severity::Warning),
         infos: count(Severity::Info),
+        compact: None,
         summary,
         issues,
     }
+}
+
+/// [`validate_with`] of a compact file (spec 14), by its two readers, as a SIB file
+/// is checked by two: `compact::expand` (the reference decoder, fed the expansion
+/// chunk by chunk) and the model's own `SibFile::read_compact`. When the file
+/// expands, the report is the one on its expansion with every offset mapped to the
+/// compact byte it came from (`compact::compact_offsets`, spec 14.6).
+///
+/// Memory: the expansion (`compact::expansion_bound` of the input) besides what
+/// validating it takes.
+fn validate_compact(bytes: &[u8], limits: &Limits) -> Report {
+    let expanded = crate::compact::expand(bytes, limits);
+    let model = SibFile::read_compact(bytes, limits).map(|_| ());
+    let mut report = match &expanded {
+        Ok(sib) => {
+            let mut report = validate_with(sib, limits);
+            let at: Vec<u64> = report.issues.iter().map(|i| i.offset).collect();
+            for (issue, offset) in report.issues.iter_mut().zip(crate::compact::compact_offsets(bytes, &at)) {
+                issue.offset = offset;
+            }
+            report
+        }
+        Err(e) => {
+            let issues = vec![issue(e.code.name(), Severity::Error, e.offset, e.message.clone())];
+            Report {
+                validator: format!("sibap {}", env!("CARGO_PKG_VERSION")),
+                spec: crate::conformance::SPEC_VERSION.into(),
+                file_size: 0,
+                valid: false,
+                errors: 1,
+                warnings: 0,
+                infos: 0,
+                compact: None,
+                summary: None,
+                issues,
+            }
+        }
+    };
+    let disagreement = match (&expanded, &model) {
+        (Ok(_), Ok(())) => None,
+        (Err(e), Err(m)) if (e.code, e.offset) == (m.code, m.offset) => None,
+        (Err(e), Err(m)) => Some((m.offset, format!("the decoder reports {} at byte {}, the model reader {} at byte {}", e.code, e.offset, m.code, m.offset))),
+        (Ok(_), Err(m)) => Some((m.offset, format!("the model reader rejects the compact file ({m}) but the decoder accepts it"))),
+        (Err(e), Ok(())) => Some((e.offset, format!("the decoder rejects the compact file ({e}) but the model reader accepts it"))),
+    };
+    if let Some((offset, message)) = disagreement {
+        report.issues.push(issue("E_READERS_DISAGREE", Severity::Error, offset, message));
+        report.errors += 1;
+        report.valid = false;
+    }
+    // Sorted as the validator sorts: the map keeps the order of most offsets, not all.
+    report.issues.sort_by_key(|i| (i.severity, i.offset));
+    report.file_size = bytes.len() as u64;
+    report.compact = Some(CompactSummary { container: "compact", expansion_bytes: expanded.as_ref().ok().map(|x| x.len() as u64) });
+    report
 }
 
 fn summarise(pass: &ModelPass) -> Summary {
@@ -723,6 +796,16 @@ impl Report {
     /// The report as text: one line per issue (`severity code @offset message`).
     pub fn to_text(&self, file: &str) -> String {
         let mut s = String::new();
+        match self.compact.as_ref().map(|c| c.expansion_bytes) {
+            Some(Some(n)) => s.push_str(&format!(
+                "container: compact (SIB 1.5), {} bytes; its expansion, a SIB file of {n} bytes, is validated; offsets are the compact file's\n",
+                self.file_size
+            )),
+            Some(None) => {
+                s.push_str(&format!("container: compact (SIB 1.5), {} bytes; it does not expand: the error is at a compact offset\n", self.file_size))
+            }
+            None => {}
+        }
         for i in &self.issues {
             s.push_str(&format!("{:<7} {:<28} @{:<8} {}\n", i.severity.name(), i.code, i.offset, i.message));
         }

@@ -96,6 +96,11 @@ fn every_valid_vector_round_trips_through_a_compact_file() {
             assert!(bits(&decode(&sib, DecoderOptions::default()).unwrap().frames) == want, "{}: the expansion decodes differently", v.name);
             let again = compact::write(&SibFile::read(&sib, &Limits::default()).unwrap(), Streams::Keep).unwrap();
             assert_eq!(&again.bytes, c, "{} ({streams:?}): the expansion re-compacts to other bytes", v.name);
+            // The validator reads it through both compact readers and maps the
+            // expansion's findings into the compact file.
+            let report = sibap::validator::validate(c);
+            assert!(report.valid && report.compact.as_ref().unwrap().expansion_bytes == Some(sib.len() as u64), "{}: {:?}", v.name, report.issues);
+            assert!(report.issues.iter().all(|i| i.offset < c.len() as u64), "{}: {:?}", v.name, report.issues);
             if streams == Streams::Smallest {
                 prefix += written.prefix_segments;
                 smaller += (c.len() < bytes.len()) as usize;
@@ -506,6 +511,18 @@ mod hostile {
         prop_assert!(peak <= (1 << 20) + (1 << 19) + 64 * file.len(), "peak {peak} for {} bytes", file.len());
         drop(_guard);
         readers_agree(file, opts.limits).map_err(TestCaseError::fail)?;
+        // The validator's two readers agree too, and its first error is the decoder's.
+        let report = sibap::validator::validate_with(file, &opts.limits);
+        prop_assert!(report.issues.iter().all(|i| i.code != "E_READERS_DISAGREE"), "{:?}", report.issues);
+        prop_assert_eq!(report.compact.as_ref().map(|c| c.container), Some("compact"));
+        prop_assert_eq!(report.file_size, file.len() as u64);
+        match &whole {
+            Ok(_) => prop_assert!(report.valid, "{:?}", report.issues),
+            Err(e) => {
+                let first = report.issues.iter().find(|i| i.severity == sibap::validator::Severity::Error).unwrap();
+                prop_assert_eq!((first.code.as_str(), first.offset), (e.code.name(), e.offset));
+            }
+        }
         let mut pushed = Vec::new();
         let events = compact::decode_events(file, opts, &mut |ev| {
             if let Event::Frame { values, .. } = ev {

@@ -399,7 +399,7 @@ pub unsafe extern "C" fn sibap_read_header(data: *const u8, len: usize, header: 
         // SAFETY: NULL or valid, as documented.
         let Some(out) = (unsafe { header.as_mut() }) else { return null_arg("header") };
         let limits = options().limits;
-        let h = if sibap::compact::is_compact(bytes) { sibap::compact::read_header(bytes, &limits) } else { sibap::read_header(bytes, &limits) };
+        let h = sibap::read_header_any(bytes, &limits);
         let h = h.map_err(Failure::File)?;
         *out = SibapHeader::of(&h);
         Ok(SIBAP_OK)
@@ -432,7 +432,7 @@ pub unsafe extern "C" fn sibap_decode(data: *const u8, len: usize, out: *mut *mu
         let bytes = unsafe { bytes_arg(data, len, "data") }?;
         // SAFETY: NULL or valid, as documented.
         let Some(slot) = (unsafe { out.as_mut() }) else { return null_arg("out") };
-        let d = if sibap::compact::is_compact(bytes) { sibap::compact::decode(bytes, options()) } else { sibap::decode(bytes, options()) };
+        let d = sibap::decode_any(bytes, options());
         let d = d.map_err(Failure::File)?;
         let values: Box<[f32]> = d.frames.into_boxed_slice();
         let value_count = values.len();
@@ -774,34 +774,6 @@ pub unsafe extern "C" fn sibap_decoder_free(dec: *mut SibapDecoder) {
 // ---------------------------------------------------------------------------------
 // Validation
 
-/// The validator's report on a SIB file, or on a compact file as `sibap validate`
-/// makes it: the error that stops its expansion at its compact offset, else the report
-/// on the expansion with every offset mapped to the compact byte it came from.
-fn validate_any(bytes: &[u8]) -> sibap::validator::Report {
-    use sibap::validator::{validate, Issue, Severity};
-    if !sibap::compact::is_compact(bytes) {
-        return validate(bytes);
-    }
-    match sibap::compact::expand(bytes, &options().limits) {
-        Err(e) => {
-            let mut report = validate(bytes);
-            report.issues = vec![Issue { code: e.code.name().to_string(), severity: Severity::Error, offset: e.offset, message: e.message }];
-            report.valid = false;
-            (report.errors, report.warnings, report.infos) = (1, 0, 0);
-            report
-        }
-        Ok(expansion) => {
-            let mut report = validate(&expansion);
-            let at: Vec<u64> = report.issues.iter().map(|i| i.offset).collect();
-            for (issue, offset) in report.issues.iter_mut().zip(sibap::compact::compact_offsets(bytes, &at)) {
-                issue.offset = offset;
-            }
-            report.issues.sort_by_key(|i| (i.severity, i.offset));
-            report
-        }
-    }
-}
-
 /// Validate a file and make a report of every error, warning and info (each with its
 /// stable code, byte offset and message). A compact file (SIB 1.5) is validated
 /// through its expansion, the offsets mapped back to its own bytes. An invalid file
@@ -826,7 +798,7 @@ pub unsafe extern "C" fn sibap_validate(data: *const u8, len: usize, out: *mut *
         let bytes = unsafe { bytes_arg(data, len, "data") }?;
         // SAFETY: NULL or valid, as documented.
         let Some(slot) = (unsafe { out.as_mut() }) else { return null_arg("out") };
-        let r = validate_any(bytes);
+        let r = sibap::validator::validate(bytes);
         let cstr = |s: &str| CString::new(s.replace('\0', "?")).unwrap_or_default();
         let issues = r
             .issues

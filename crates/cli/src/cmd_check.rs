@@ -59,15 +59,14 @@ pub fn check(a: CheckArgs) -> anyhow::Result<ExitCode> {
 
     // 1. Validity.
     // A compact file (spec 14): its expansion validated, offsets mapped back.
-    let checked = crate::cmd_repack::validate_any(&bytes);
-    let report = &checked.report;
-    let decoded = crate::cmd_repack::decode_any(&bytes, sibap::DecoderOptions::default());
+    let report = &sibap::validator::validate(&bytes);
+    let decoded = sibap::decode_any(&bytes, sibap::DecoderOptions::default());
     let mut validation = json!({ "valid": report.valid, "errors": report.errors, "warnings": report.warnings, "infos": report.infos });
-    if let Some(expansion) = checked.compact {
-        validation["container"] = "compact".into();
-        validation["expansion_bytes"] = expansion.into();
+    if let Some(compact) = &report.compact {
+        validation["container"] = compact.container.into();
+        validation["expansion_bytes"] = compact.expansion_bytes.into();
     }
-    let container = if checked.compact.is_some() { " (a compact file)" } else { "" };
+    let container = if report.compact.is_some() { " (a compact file)" } else { "" };
     let decoded = match (report.valid, decoded) {
         (true, Ok(d)) => d,
         (_, result) => {

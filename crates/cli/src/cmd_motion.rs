@@ -301,7 +301,7 @@ pub(crate) fn motion_from_sib(bytes: &[u8], name: &str, file: &str, skeleton_fil
     if recovery != Recovery::Strict {
         opts = opts.with_recovery(recovery);
     }
-    let d = crate::cmd_repack::decode_any(bytes, opts).map_err(|e| anyhow::anyhow!("{file}: {e} (run `sibap validate` for a full report)"))?;
+    let d = sibap::decode_any(bytes, opts).map_err(|e| anyhow::anyhow!("{file}: {e} (run `sibap validate` for a full report)"))?;
     let h = &d.header;
     let big_m = h.source_dofs as usize;
     let frame_rate = sibap_encoder::bridge::frame_rate_from_file(h.frame_rate);

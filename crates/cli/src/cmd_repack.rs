@@ -1,14 +1,13 @@
 //! `sibap repack INPUT -o OUTPUT [--to compact|sib]`: a file from one container to
 //! the other (SIB 1.x and the compact container of spec 14, SIB 1.5) without decoding
 //! to motion, every frame kept bit for bit. Also what the other commands share to read
-//! compact files: the dispatch on the magic (spec 14.1), decoding, validation of the
-//! expansion with its offsets mapped to the compact file (spec 14.6).
+//! compact files: the dispatch on the magic (spec 14.1), push decoding (`sibap::decode_any` and
+//! `sibap::validator::validate` read both containers).
 
 use anyhow::{bail, Context as _};
 use sha2::{Digest as _, Sha256};
 use sibap::compact::{self, Streams, Written};
-use sibap::validator::{Issue, Report, Severity};
-use sibap::{Decoded, DecoderOptions, Event, Limits, SibError, SibFile, StreamDecoder};
+use sibap::{DecoderOptions, Event, Limits, SibError, SibFile, StreamDecoder};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -51,14 +50,6 @@ impl Container {
     }
 }
 
-/// Decode a SIB or compact file (errors at the offsets of the file given).
-pub fn decode_any(bytes: &[u8], opts: DecoderOptions) -> Result<Decoded, SibError> {
-    match Container::of(bytes) {
-        Container::Compact => compact::decode(bytes, opts),
-        Container::Sib => sibap::decode(bytes, opts),
-    }
-}
-
 /// Push the events of a SIB or compact file to `sink` (the offsets in events are the
 /// expansion's for a compact file; errors are at the file's offsets).
 pub fn decode_events_any(bytes: &[u8], opts: DecoderOptions, sink: &mut dyn FnMut(Event<'_>)) -> Result<(), SibError> {
@@ -91,82 +82,6 @@ pub fn frames_digest(bytes: &[u8], limits: &Limits) -> Result<[u8; 32], SibError
         }
     })?;
     Ok(h.finalize().into())
-}
-
-/// A validation report, and for a compact file what its expansion was.
-pub struct Validation {
-    pub report: Report,
-    /// `Some` for a compact file: the size of its expansion, or `None` when it does not
-    /// expand (the report is then that error).
-    pub compact: Option<Option<u64>>,
-}
-
-/// Validate a SIB file (`sibap::validator`) or a compact file: if it does not expand
-/// (`compact::expand` decodes it as `compact::decode` does, with the default limits),
-/// the report is that error, at its compact offset; else the report is the
-/// validator's on the expansion with every offset mapped to the compact byte it came
-/// from (`compact::compact_offsets`), and `file_size` the compact file's.
-pub fn validate_any(bytes: &[u8]) -> Validation {
-    if !compact::is_compact(bytes) {
-        return Validation { report: sibap::validator::validate(bytes), compact: None };
-    }
-    match compact::expand(bytes, &Limits::default()) {
-        Err(e) => {
-            // The validator's fields (version, spec, size) with the compact error alone.
-            let mut report = sibap::validator::validate(bytes);
-            report.issues = vec![Issue { code: e.code.name().to_string(), severity: Severity::Error, offset: e.offset, message: e.message }];
-            report.valid = false;
-            (report.errors, report.warnings, report.infos) = (1, 0, 0);
-            report.summary = None;
-            Validation { report, compact: Some(None) }
-        }
-        Ok(expansion) => {
-            let mut report = sibap::validator::validate(&expansion);
-            let at: Vec<u64> = report.issues.iter().map(|i| i.offset).collect();
-            for (issue, offset) in report.issues.iter_mut().zip(compact::compact_offsets(bytes, &at)) {
-                issue.offset = offset;
-            }
-            // Sorted by severity, then offset, as the validator sorts (the map keeps
-            // the order of most offsets, not of all).
-            report.issues.sort_by_key(|i| (i.severity, i.offset));
-            report.file_size = bytes.len() as u64;
-            Validation { report, compact: Some(Some(expansion.len() as u64)) }
-        }
-    }
-}
-
-impl Validation {
-    /// The report as JSON: the validator's object, for a compact file with
-    /// `container: "compact"` and `expansion_bytes` (null when it does not expand) first.
-    pub fn to_json(&self) -> serde_json::Result<String> {
-        #[derive(serde::Serialize)]
-        struct Compact<'a> {
-            container: &'static str,
-            expansion_bytes: Option<u64>,
-            #[serde(flatten)]
-            report: &'a Report,
-        }
-        match self.compact {
-            None => serde_json::to_string_pretty(&self.report),
-            Some(expansion_bytes) => serde_json::to_string_pretty(&Compact { container: "compact", expansion_bytes, report: &self.report }),
-        }
-    }
-
-    /// The report as text; for a compact file, a first line saying so.
-    pub fn to_text(&self, file: &str) -> String {
-        let head = match self.compact {
-            None => String::new(),
-            Some(Some(n)) => format!(
-                "container: compact (SIB 1.5), {} bytes; its expansion, a SIB file of {n} bytes, is validated; offsets are the compact file's\n",
-                self.report.file_size
-            ),
-            Some(None) => format!(
-                "container: compact (SIB 1.5), {} bytes; it does not expand: the error is the compact decoder's, at a compact offset\n",
-                self.report.file_size
-            ),
-        };
-        head + &self.report.to_text(file)
-    }
 }
 
 #[derive(clap::Args)]

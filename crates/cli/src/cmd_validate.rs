@@ -1,6 +1,6 @@
 //! `sibap validate FILE [--json]`: check a SIB file from any encoder against every
 //! rule of the spec, with warnings and infos (see `sibap::validator`); a compact file
-//! (spec 14) through its expansion, its offsets mapped back (`cmd_repack::validate_any`).
+//! (spec 14) through its expansion, its offsets mapped back (the validator does both).
 
 use anyhow::Context as _;
 use clap::Args;
@@ -20,11 +20,11 @@ pub struct ValidateArgs {
 /// Exit status 0 when the file has no error-severity issue, 1 otherwise.
 pub fn validate(a: ValidateArgs) -> anyhow::Result<ExitCode> {
     let bytes = std::fs::read(&a.file).with_context(|| format!("cannot read {}", a.file.display()))?;
-    let v = crate::cmd_repack::validate_any(&bytes);
+    let report = sibap::validator::validate(&bytes);
     if a.json {
-        println!("{}", v.to_json()?);
+        println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print!("{}", v.to_text(&a.file.display().to_string()));
+        print!("{}", report.to_text(&a.file.display().to_string()));
     }
-    Ok(if v.report.valid { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if report.valid { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

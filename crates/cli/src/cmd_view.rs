@@ -135,7 +135,7 @@ pub fn build_page(motion: &Motion, name: &str, sib: &[u8], sib_name: &str) -> an
     // The reference decoder's view of the file: whether it has a skeleton of its own,
     // and a line for the report. A file it rejects still makes a page: the page
     // reports the error and plays the original.
-    let (has_skel, decoded) = match crate::cmd_repack::decode_any(sib, sibap::DecoderOptions::default()) {
+    let (has_skel, decoded) = match sibap::decode_any(sib, sibap::DecoderOptions::default()) {
         Ok(d) => {
             let h = &d.header;
             let mut s = format!("{container}SIB 1.{}, {} frames at {} fps, {} DOFs", h.version_minor, h.frame_count, h.frame_rate, h.source_dofs);

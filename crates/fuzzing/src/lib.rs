@@ -670,9 +670,7 @@ pub struct Reading {
 /// The nom decoder's full reading.
 pub fn read_with_decoder(bytes: &[u8], limits: Limits) -> Result<Reading, (ErrorCode, u64)> {
     let opts = DecoderOptions::default().with_limits(limits).with_recovery(Recovery::Strict);
-    if sibap::compact::is_compact(bytes) { sibap::compact::decode(bytes, opts) } else { sibap::decode(bytes, opts) }
-        .map(|d| Reading { header: d.header, skeleton: d.skeleton, frames: bits(&d.frames) })
-        .map_err(|e| key(&e))
+    sibap::decode_any(bytes, opts).map(|d| Reading { header: d.header, skeleton: d.skeleton, frames: bits(&d.frames) }).map_err(|e| key(&e))
 }
 
 /// The binrw model's full reading.

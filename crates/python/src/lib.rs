@@ -163,7 +163,7 @@ fn read_header<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound
     let input = input(data)?;
     let bytes = input.bytes();
     let limits = DecoderOptions::default().limits;
-    let h = if sibap::compact::is_compact(bytes) { sibap::compact::read_header(bytes, &limits) } else { sibap::read_header(bytes, &limits) };
+    let h = sibap::read_header_any(bytes, &limits);
     let h = h.map_err(|e| sib_error(py, &e))?;
     let d = PyDict::new(py);
     d.set_item("version", format!("{}.{}", sibap::format::VERSION_MAJOR, h.version_minor))?;
@@ -203,45 +203,9 @@ fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
 fn validate<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let input = input(data)?;
     let bytes = input.bytes();
-    let (report, expansion) = py.detach(|| validate_any(bytes));
+    let report = py.detach(|| sibap::validator::validate(bytes));
     let json = serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    let d = json_loads(py, &json)?;
-    if let Some(expansion_bytes) = expansion {
-        d.set_item("container", "compact")?;
-        d.set_item("expansion_bytes", expansion_bytes)?;
-    }
-    Ok(d)
-}
-
-/// The validator's report on a SIB file, or on a compact file (`Some` of its
-/// expansion's size, `None` if it does not expand) as `sibap validate` makes it: the
-/// error that stops its expansion at its compact offset, else the report on the
-/// expansion with every offset mapped to the compact byte it came from.
-fn validate_any(bytes: &[u8]) -> (sibap::validator::Report, Option<Option<u64>>) {
-    use sibap::validator::{validate, Issue, Severity};
-    if !sibap::compact::is_compact(bytes) {
-        return (validate(bytes), None);
-    }
-    match sibap::compact::expand(bytes, &sibap::Limits::default()) {
-        Err(e) => {
-            let mut report = validate(bytes);
-            report.issues = vec![Issue { code: e.code.name().to_string(), severity: Severity::Error, offset: e.offset, message: e.message }];
-            report.valid = false;
-            (report.errors, report.warnings, report.infos) = (1, 0, 0);
-            report.summary = None;
-            (report, Some(None))
-        }
-        Ok(expansion) => {
-            let mut report = validate(&expansion);
-            let at: Vec<u64> = report.issues.iter().map(|i| i.offset).collect();
-            for (issue, offset) in report.issues.iter_mut().zip(sibap::compact::compact_offsets(bytes, &at)) {
-                issue.offset = offset;
-            }
-            report.issues.sort_by_key(|i| (i.severity, i.offset));
-            report.file_size = bytes.len() as u64;
-            (report, Some(Some(expansion.len() as u64)))
-        }
-    }
+    json_loads(py, &json)
 }
 
 fn frame_rate(obj: &Bound<'_, PyAny>) -> PyResult<FrameRate> {
