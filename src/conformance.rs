@@ -13,7 +13,7 @@ use crate::prelude::*;
 use crate::ErrorCode;
 
 /// The spec version this crate implements and the suite tests.
-pub const SPEC_VERSION: &str = "SIB 1.4";
+pub const SPEC_VERSION: &str = "SIB 1.5";
 
 /// Values as raw little-endian `f32` bytes (the suite's output format, spec 7.1).
 pub fn f32_bytes(values: &[f32]) -> Vec<u8> {
@@ -63,7 +63,7 @@ pub struct Manifest {
     pub suite: String,
     /// The suite's version, raised whenever a vector or an expectation changes.
     pub suite_version: u32,
-    /// The spec version the suite tests, e.g. `SIB 1.4` ([`SPEC_VERSION`]).
+    /// The spec version the suite tests, e.g. `SIB 1.5` ([`SPEC_VERSION`]).
     pub spec: String,
     /// How outputs are compared: `bit-exact` (spec R-DEC-1) unless a vector states a
     /// tolerance.
@@ -135,6 +135,42 @@ pub struct Entry {
     pub sha256: String,
     /// The expected result.
     pub expect: ExpectEntry,
+    /// The container of the vector's file: a SIB 1.x file, or a compact file (SIB
+    /// 1.5, spec 14; it begins with [`crate::compact::MAGIC`]). In the JSON the field
+    /// is written only for compact files (`"container": "compact"`), and absent means
+    /// SIB 1.x, so a runner for a decoder of SIB 1.x only skips the compact vectors
+    /// by it.
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Container::is_sib"))]
+    pub container: Container,
+}
+
+/// The container of a vector's file ([`Entry::container`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+pub enum Container {
+    /// A SIB 1.x file (spec 3: the 8-byte signature and chunks).
+    #[default]
+    Sib,
+    /// A compact file (SIB 1.5, spec 14), read by expanding it to the SIB 1.x file it
+    /// stands for ([`crate::compact`]).
+    Compact,
+}
+
+impl Container {
+    /// The container of `bytes`: compact if they begin with the compact magic (the
+    /// dispatch rule of a reader of both containers), else SIB 1.x.
+    pub fn of(bytes: &[u8]) -> Container {
+        if crate::compact::is_compact(bytes) {
+            Container::Compact
+        } else {
+            Container::Sib
+        }
+    }
+    /// Is it [`Container::Sib`]?
+    pub fn is_sib(&self) -> bool {
+        *self == Container::Sib
+    }
 }
 
 /// The expected result of one vector.
@@ -176,6 +212,10 @@ pub enum ExpectEntry {
 }
 
 impl Entry {
+    /// Is the vector a compact file (SIB 1.5)? A decoder of SIB 1.x only skips these.
+    pub fn is_compact(&self) -> bool {
+        self.container == Container::Compact
+    }
     /// A short statement of the expected result, e.g. `decode 25x6` or `BAD_CRC @118`.
     pub fn expected_summary(&self) -> String {
         match &self.expect {
@@ -269,15 +309,24 @@ pub struct RunReport {
     pub passed: usize,
     /// Vectors failed.
     pub failed: usize,
+    /// Vectors not run because the decoder was declared to read SIB 1.x files only
+    /// (the compact vectors, [`Entry::is_compact`]; `sibap conformance run
+    /// --skip-compact`). Not counted in `total`.
+    pub skipped: usize,
     /// One result per vector, in manifest order.
     pub results: Vec<CaseResult>,
 }
 
 impl RunReport {
-    /// A report of `results`, with the counts filled in.
+    /// A report of `results`, with the counts filled in (none skipped).
     pub fn new(decoder: String, suite_version: u32, results: Vec<CaseResult>) -> Self {
         let passed = results.iter().filter(|r| r.pass).count();
-        RunReport { decoder, suite_version, total: results.len(), passed, failed: results.len() - passed, results }
+        RunReport { decoder, suite_version, total: results.len(), passed, failed: results.len() - passed, skipped: 0, results }
+    }
+    /// This report, with `skipped` vectors not run.
+    pub fn with_skipped(mut self, skipped: usize) -> Self {
+        self.skipped = skipped;
+        self
     }
 }
 
@@ -415,13 +464,24 @@ pub fn judge(entry: &Entry, expected: Option<&[u8]>, skel_ignored: Option<&[u8]>
     r
 }
 
-/// The reference decoder as the runner sees it: whole-file [`decode`] with the
-/// default limits, cross-checked against the streaming decoder fed one byte at a
-/// time (which also counts the frames output before an error).
+/// The reference decoder as the runner sees it, with the default limits. A SIB 1.x
+/// file: whole-file [`decode`] cross-checked against the streaming decoder fed one
+/// byte at a time (which also counts the frames output before an error). A compact
+/// file (one that begins with [`compact::MAGIC`], the dispatch rule of a reader of
+/// both containers): whole-file [`compact::decode`] cross-checked against the
+/// push-style [`compact::decode_events`] (which counts the frames) and against
+/// [`compact::expand`] (its error, or the frames its expansion decodes to).
 ///
 /// [`decode`]: crate::decode
+/// [`compact::MAGIC`]: crate::compact::MAGIC
+/// [`compact::decode`]: crate::compact::decode
+/// [`compact::decode_events`]: crate::compact::decode_events
+/// [`compact::expand`]: crate::compact::expand
 pub fn reference_outcome(bytes: &[u8]) -> Outcome {
     use crate::{decode, DecoderOptions, Event, StreamDecoder};
+    if crate::compact::is_compact(bytes) {
+        return compact_reference_outcome(bytes);
+    }
     let whole = decode(bytes, DecoderOptions::default());
     let mut dec = StreamDecoder::new(DecoderOptions::default());
     let mut frames = 0u32;
@@ -445,5 +505,33 @@ pub fn reference_outcome(bytes: &[u8]) -> Outcome {
         (Ok(d), Ok(())) if d.frames == streamed => Outcome::Output(f32_bytes(&d.frames)),
         (Err(e), Err(s)) if e == s => Outcome::Rejected { code: Some(e.code), offset: Some(e.offset), message: e.to_string(), frames_output: Some(frames) },
         (w, s) => Outcome::Broken(format!("whole-file and one-byte streaming decoding disagree: {:?} vs {:?}", w.map(|_| "ok"), s)),
+    }
+}
+
+/// [`reference_outcome`] of a compact file.
+fn compact_reference_outcome(bytes: &[u8]) -> Outcome {
+    use crate::{compact, decode, DecoderOptions, Event, Limits};
+    let whole = compact::decode(bytes, DecoderOptions::default());
+    let mut frames = 0u32;
+    let mut pushed: Vec<f32> = Vec::new();
+    let events = compact::decode_events(bytes, DecoderOptions::default(), &mut |ev| {
+        if let Event::Frame { values, .. } = ev {
+            frames += 1;
+            pushed.extend_from_slice(values);
+        }
+    });
+    // The expansion: the same error, or a SIB 1.x file that decodes to the same frames.
+    let expanded = compact::expand(bytes, &Limits::default()).and_then(|sib| decode(&sib, DecoderOptions::default()));
+    match (whole, events, expanded) {
+        (Ok(d), Ok(()), Ok(x)) if d.frames == pushed && d.frames == x.frames => Outcome::Output(f32_bytes(&d.frames)),
+        (Err(e), Err(p), Err(x)) if e == p && e == x => {
+            Outcome::Rejected { code: Some(e.code), offset: Some(e.offset), message: e.to_string(), frames_output: Some(frames) }
+        }
+        (w, p, x) => Outcome::Broken(format!(
+            "compact decoding, push-style decoding and the expansion disagree: {:?} vs {:?} vs {:?}",
+            w.map(|_| "ok"),
+            p,
+            x.map(|_| "ok")
+        )),
     }
 }

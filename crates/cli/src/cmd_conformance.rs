@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// Only run vectors whose name contains this text.
     #[arg(long)]
     pub filter: Option<String>,
+    /// Skip the compact vectors (SIB 1.5 compact files, `"container": "compact"` in the
+    /// manifest), for a decoder that reads SIB 1.x files only.
+    #[arg(long)]
+    pub skip_compact: bool,
 }
 
 #[derive(Args)]
@@ -121,11 +125,16 @@ fn run_suite(a: RunArgs) -> anyhow::Result<ExitCode> {
     }
     let scratch = tempfile::tempdir().context("cannot create a scratch directory")?;
     let mut results = Vec::new();
+    let mut skipped = 0;
     for e in manifest.vectors.iter().filter(|e| a.filter.as_deref().is_none_or(|f| e.name.contains(f))) {
+        if a.skip_compact && e.is_compact() {
+            skipped += 1;
+            continue;
+        }
         results.push(run_one(&suite, e, template.as_deref(), scratch.path(), Duration::from_secs(a.timeout)));
     }
     let decoder = a.decoder.clone().unwrap_or_else(|| format!("reference (sibap {}, in process)", env!("CARGO_PKG_VERSION")));
-    let report = RunReport::new(decoder, manifest.suite_version, results);
+    let report = RunReport::new(decoder, manifest.suite_version, results).with_skipped(skipped);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -288,6 +297,9 @@ fn print_table(r: &RunReport) {
     println!();
     println!("decoder: {}", r.decoder);
     println!("{} vectors: {} passed, {} failed", r.total, r.passed, r.failed);
+    if r.skipped > 0 {
+        println!("{} compact vectors skipped (--skip-compact)", r.skipped);
+    }
     let notes = r.results.iter().filter(|c| c.pass && !c.detail.is_empty()).count();
     if notes > 0 {
         println!("{notes} passed with a note (see --json)");
@@ -303,7 +315,11 @@ fn print_table(r: &RunReport) {
 
 fn decode_one(a: DecodeArgs) -> anyhow::Result<ExitCode> {
     let bytes = std::fs::read(&a.input).with_context(|| format!("cannot read {}", a.input.display()))?;
-    match sibap::decode(&bytes, Default::default()) {
+    // A reader of both containers: a file that begins with the compact magic is a
+    // compact file (SIB 1.5), anything else SIB 1.x.
+    let decoded =
+        if sibap::compact::is_compact(&bytes) { sibap::compact::decode(&bytes, Default::default()) } else { sibap::decode(&bytes, Default::default()) };
+    match decoded {
         Ok(d) => {
             std::fs::write(&a.output, conf::f32_bytes(&d.frames)).with_context(|| format!("cannot write {}", a.output.display()))?;
             Ok(ExitCode::SUCCESS)

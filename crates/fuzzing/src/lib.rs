@@ -23,9 +23,11 @@
 //! [`via_stream`].
 
 pub mod alloc;
+mod compact;
 pub mod gen;
 pub mod synth;
 
+pub use compact::compact;
 use arbitrary::Unstructured;
 
 use crate::synth::arbitrary_file;
@@ -46,6 +48,7 @@ pub const TARGETS: &[(&str, Check)] = &[
     ("structured", structured),
     ("encode", encode),
     ("motion_text", motion_text),
+    ("compact", compact),
 ];
 
 /// The limits of the `decode` target: [`Limits::small`].
@@ -543,10 +546,15 @@ fn decode_checks(data: &[u8]) {
     let _ = within("inspect", mem.streaming(), || inspect(data));
     // The validator runs both readers: it must agree with them and never report a
     // disagreement between them.
-    let report = within("validate", mem.streaming(), || sibap::validator::validate_with(data, &limits));
-    assert_eq!(report.valid, strict.is_ok(), "the validator and the decoder disagree on validity");
+    // (A compact file, which `sibap::decode` refuses at byte 3, is validated as what
+    // it is: its verdict is `compact::decode`'s, and it may hold its expansion.)
+    let compact = sibap::compact::is_compact(data);
+    let bound = if compact { mem.streaming() + 2 * sibap::compact::expansion_bound(data.len()) } else { mem.streaming() };
+    let report = within("validate", bound, || sibap::validator::validate_with(data, &limits));
+    let verdict = if compact { sibap::compact::decode(data, DecoderOptions::default().with_limits(limits)).map(|_| ()) } else { strict.as_ref().map(|_| ()).map_err(Clone::clone) };
+    assert_eq!(report.valid, verdict.is_ok(), "the validator and the decoder disagree on validity");
     assert!(report.issues.iter().all(|i| i.code != "E_READERS_DISAGREE"), "the validator reports a reader disagreement: {:?}", report.issues);
-    if let Err(e) = &strict {
+    if let Err(e) = &verdict {
         assert!(report.issues.iter().any(|i| i.code == e.code.name() && i.offset == e.offset), "the validator does not report the decoder's error {e}");
     }
 }

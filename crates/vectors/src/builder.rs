@@ -65,6 +65,36 @@ impl Builder {
     pub(crate) fn invalid(&mut self, name: &str, exercises: &str, cl: &[&str], bytes: Vec<u8>, code: ErrorCode, offset: u64) {
         self.invalid_skel(name, exercises, cl, bytes, code, offset, None);
     }
+    /// A valid file that is not written from a [`Clip`] (a compact file): its bytes
+    /// and the expected `frames` (`n * M` values).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn valid_bytes(&mut self, name: &str, exercises: &str, cl: &[&str], bytes: Vec<u8>, frames: Vec<f32>, n: u32, src: u16) {
+        assert!(name.starts_with("v-"), "valid vector names start with v-");
+        assert_eq!(frames.len(), n as usize * src as usize, "{name}: n * M expected values");
+        self.out.push(Vector {
+            name: name.into(),
+            exercises: exercises.into(),
+            clauses: clauses(cl),
+            bytes,
+            expect: Expect::Decode { frames, frame_count: n, source_dofs: src },
+            origin: "synthetic".into(),
+        });
+    }
+    /// An invalid file whose frames before the error are not counted from SIB chunks
+    /// ([`frames_before_error`]) but given (a compact file).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn invalid_counted(&mut self, name: &str, exercises: &str, cl: &[&str], bytes: Vec<u8>, code: ErrorCode, offset: u64, frames_before_error: u32) {
+        let token = name.split('-').nth(1).unwrap_or("");
+        assert_eq!(token, code_token(code), "vector {name}: name token must match its error code");
+        self.out.push(Vector {
+            name: name.into(),
+            exercises: exercises.into(),
+            clauses: clauses(cl),
+            bytes,
+            expect: Expect::Reject { code, offset, frames_before_error, skel_ignored: None },
+            origin: "synthetic".into(),
+        });
+    }
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn invalid_skel(
         &mut self,

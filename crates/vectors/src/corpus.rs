@@ -133,6 +133,7 @@ pub fn corpus_vectors(corpus: &Path) -> Result<Vec<Vector>, String> {
         let enc = if as_written { enc } else { unmasked(enc, sibap::format::VERSION_MINOR_PREDICTIVE)? };
         out.push(corpus_vector(name, exercises, cl, enc, file, frames, &origin));
     }
+    out.extend(crate::compact::corpus_compact(corpus)?);
     Ok(out)
 }
 

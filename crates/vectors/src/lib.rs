@@ -21,7 +21,8 @@
 //! base clips), `builder`, [`REQUIREMENTS`], the definitions by concern (`valid`,
 //! `limits`, `framing`, `head`, `segments`, `skel_invalid`, `predictive_valid`,
 //! `predictive_invalid`, `pose_mask`, `sorted_columns`, `prefix_valid`,
-//! `prefix_invalid`, `corpus`), [`manifest()`] and the coverage table, and
+//! `prefix_invalid`, `compact` (compact files, SIB 1.5: the generator's own compact
+//! writer and the `v-compact-*` / `x-CODE-compact-*` vectors), `corpus`), [`manifest()`] and the coverage table, and
 //! [`generate`] (the suite directory: plan, check, atomic writes).
 //!
 //! [`manifest()`] takes the SHA-256 function as a parameter; [`generate`] passes
@@ -35,6 +36,7 @@ use sibap::ErrorCode;
 
 mod builder;
 mod clips;
+mod compact;
 mod corpus;
 mod framing;
 pub mod generate;
@@ -65,7 +67,7 @@ pub use writer::crc32;
 
 /// Bumped whenever a vector is added, changed or removed (with a note in
 /// `conformance/CHANGES.md`).
-pub const SUITE_VERSION: u32 = 8;
+pub const SUITE_VERSION: u32 = 9;
 
 // ---------------------------------------------------------------------------------
 // Vectors
@@ -134,6 +136,8 @@ pub fn synthetic_vectors() -> Vec<Vector> {
     sorted_columns::invalid_sorted_columns(&mut b);
     prefix_valid::valid_prefix(&mut b);
     prefix_invalid::invalid_prefix(&mut b);
+    compact::valid_compact(&mut b);
+    compact::invalid_compact(&mut b);
     b.out
 }
 

@@ -4,7 +4,7 @@
 
 use crate::requirements::REQUIREMENTS;
 use crate::{Expect, Vector, SUITE_VERSION};
-use sibap::conformance::{f32_bytes, output_path, skel_ignored_path, vector_path, Class, Entry, ExpectEntry, Manifest, SPEC_VERSION};
+use sibap::conformance::{f32_bytes, output_path, skel_ignored_path, vector_path, Class, Container, Entry, ExpectEntry, Manifest, SPEC_VERSION};
 
 /// The manifest of `vectors` (sorted by name). `sha256` hashes bytes to lowercase hex.
 pub fn manifest(vectors: &[Vector], sha256: &dyn Fn(&[u8]) -> String) -> Manifest {
@@ -37,6 +37,7 @@ pub fn manifest(vectors: &[Vector], sha256: &dyn Fn(&[u8]) -> String) -> Manifes
                 size: v.bytes.len() as u64,
                 sha256: sha256(&v.bytes),
                 expect,
+                container: if crate::compact::is_compact(&v.bytes) { Container::Compact } else { Container::Sib },
             }
         })
         .collect();

@@ -15,8 +15,15 @@ use std::path::PathBuf;
 
 /// The vectors made from the corpus, which [`corpus_vectors_regenerate_to_the_committed_bytes`]
 /// checks (its ignore reason names them too).
-const CORPUS_VECTORS: [&str; 6] =
-    ["v-corpus-amc-walk", "v-corpus-amc-walk-pred", "v-corpus-bap-bye", "v-corpus-bap-bye-masked", "v-corpus-bap-hi-pred", "v-corpus-bvh-swagger"];
+const CORPUS_VECTORS: [&str; 7] = [
+    "v-compact-corpus-bap-ask",
+    "v-corpus-amc-walk",
+    "v-corpus-amc-walk-pred",
+    "v-corpus-bap-bye",
+    "v-corpus-bap-bye-masked",
+    "v-corpus-bap-hi-pred",
+    "v-corpus-bvh-swagger",
+];
 
 fn suite() -> PathBuf {
     sibap_testkit::workspace_root().join("conformance")
@@ -98,7 +105,7 @@ fn synthetic_vectors_regenerate_to_the_committed_bytes() {
 #[test]
 #[cfg_attr(
     corpus_missing,
-    ignore = "needs the CMU corpus at ../shared/corpus: v-corpus-amc-walk, v-corpus-amc-walk-pred, v-corpus-bap-bye, v-corpus-bap-bye-masked, v-corpus-bap-hi-pred, v-corpus-bvh-swagger not regenerated"
+    ignore = "needs the CMU corpus at ../shared/corpus: v-compact-corpus-bap-ask, v-corpus-amc-walk, v-corpus-amc-walk-pred, v-corpus-bap-bye, v-corpus-bap-bye-masked, v-corpus-bap-hi-pred, v-corpus-bvh-swagger not regenerated"
 )]
 fn corpus_vectors_regenerate_to_the_committed_bytes() {
     // Panics naming the path when the corpus is missing (only reached under CI=true).
