@@ -25,6 +25,22 @@ pub struct Inspection {
     pub skeleton: Option<SkeletonSummary>,
     /// One record per segment (empty unless the whole file is valid).
     pub segments: Vec<SegmentSummary>,
+    /// A compact file (spec 14): it is described through its expansion.
+    #[cfg_attr(feature = "serde", serde(flatten))]
+    pub compact: Option<CompactDescription>,
+}
+
+/// What [`Inspection::compact`] says of a compact file.
+#[derive(Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct CompactDescription {
+    /// `"compact"`: in JSON, the description of a compact file says so.
+    pub container: &'static str,
+    /// The size of its SIB 1.x expansion (spec 14.5), when it expands.
+    pub expansion_bytes: Option<u64>,
+    /// Whose offsets `chunks` and `segments` give: `"expansion"`; when the file does
+    /// not expand, `"compact"` (only `error` has one, the compact file's).
+    pub offsets: &'static str,
 }
 
 #[derive(Debug)]
@@ -150,10 +166,32 @@ fn header_summary(h: &FileHeader, bytes: &[u8]) -> HeaderSummary {
 /// Memory: the input, the chunk list and one record per segment, plus one segment's
 /// values at a time (the model reader runs segment by segment and keeps no
 /// residuals), whatever the frame count.
+///
+/// A compact file (spec 14) is described through its expansion: `file_bytes` is its
+/// own size, chunks and segments are the expansion's, and [`Inspection::compact`]
+/// says so; one that does not expand has only its `error`, at its compact offset.
 pub fn inspect(bytes: &[u8]) -> Inspection {
+    if crate::compact::is_compact(bytes) {
+        return match crate::compact::expand(bytes, &Limits::default()) {
+            Ok(expansion) => Inspection {
+                file_bytes: bytes.len() as u64,
+                compact: Some(CompactDescription { container: "compact", expansion_bytes: Some(expansion.len() as u64), offsets: "expansion" }),
+                ..inspect(&expansion)
+            },
+            Err(e) => Inspection {
+                file_bytes: bytes.len() as u64,
+                error: Some(e),
+                chunks: Vec::new(),
+                header: None,
+                skeleton: None,
+                segments: Vec::new(),
+                compact: Some(CompactDescription { container: "compact", expansion_bytes: None, offsets: "compact" }),
+            },
+        };
+    }
     let limits = Limits::default();
     let (chunks, framing_error) = list_chunks(bytes, &limits);
-    let mut out = Inspection { file_bytes: bytes.len() as u64, error: None, chunks, header: None, skeleton: None, segments: Vec::new() };
+    let mut out = Inspection { file_bytes: bytes.len() as u64, error: None, chunks, header: None, skeleton: None, segments: Vec::new(), compact: None };
     // (first_frame, rows, mode, anchored, table_len, values present) per segment.
     let mut seen: Vec<(u32, u16, CodingMode, bool, usize, Option<usize>)> = Vec::new();
     let model = read_each(bytes, &limits, false, &mut |v| {

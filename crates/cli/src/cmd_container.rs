@@ -2,7 +2,6 @@
 //! told apart by their first four bytes: `sibap::compact::is_compact`).
 
 use anyhow::{bail, Context};
-use sibap::inspect::Inspection;
 use sibap::skel::dof_names_from_skeleton;
 use sibap::{inspect::inspect as describe, DecoderOptions, Event, Limits, Recovery};
 use std::fmt::Write as _;
@@ -279,40 +278,12 @@ fn csv_field(field: &str) -> std::borrow::Cow<'_, str> {
 
 pub fn inspect(a: InspectArgs) -> anyhow::Result<ExitCode> {
     let bytes = read(&a.file)?;
-    // A compact file is described through its expansion (`Some(size)`), or by the
-    // error that stops it expanding (`None`), at its compact offset.
-    let (r, compact) = if sibap::compact::is_compact(&bytes) {
-        match sibap::compact::expand(&bytes, &Limits::default()) {
-            Ok(expansion) => (describe(&expansion), Some(Some(expansion.len() as u64))),
-            Err(e) => {
-                let r = Inspection { file_bytes: bytes.len() as u64, error: Some(e), chunks: Vec::new(), header: None, skeleton: None, segments: Vec::new() };
-                (r, Some(None))
-            }
-        }
-    } else {
-        (describe(&bytes), None)
-    };
-    // The file's size is the compact file's; the expansion's is `expansion_bytes`.
-    let r = Inspection { file_bytes: bytes.len() as u64, ..r };
+    // A compact file is described through its expansion, or by the error that stops
+    // it expanding, at its compact offset (`Inspection::compact`).
+    let r = describe(&bytes);
+    let compact = r.compact.as_ref().map(|c| c.expansion_bytes);
     if a.json {
-        /// A compact file's description: these fields, then the expansion's (with
-        /// `file_bytes` the compact file's size).
-        #[derive(serde::Serialize)]
-        struct Compact<'a> {
-            container: &'static str,
-            expansion_bytes: Option<u64>,
-            /// Whose offsets `chunks` and `segments` give (`error`'s are the compact file's).
-            offsets: &'static str,
-            #[serde(flatten)]
-            inspection: &'a Inspection,
-        }
-        match compact {
-            None => println!("{}", serde_json::to_string_pretty(&r)?),
-            Some(expansion_bytes) => {
-                let offsets = if expansion_bytes.is_some() { "expansion" } else { "compact" };
-                println!("{}", serde_json::to_string_pretty(&Compact { container: "compact", expansion_bytes, offsets, inspection: &r })?);
-            }
-        }
+        println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
         println!("{}: {} bytes", a.file.display(), bytes.len());
         match compact {

@@ -249,6 +249,18 @@ fn both_reference_readers_agree_with_every_vector() {
     let limits = Limits::default();
     for (e, bytes, out) in vectors_from_disk() {
         let name = &e.name;
+        if sibap::compact::is_compact(&bytes) {
+            // A compact file (spec 14): its two readers. (Its other entry points are
+            // crates/suite-check's and tests/compact.rs's.)
+            let d = sibap::compact::decode(&bytes, DecoderOptions::default()).map(|d| conf::f32_bytes(&d.frames)).map_err(|x| (x.code, x.offset));
+            let m = SibFile::read_compact(&bytes, &limits).map(|m| conf::f32_bytes(&m.frames())).map_err(|x| (x.code, x.offset));
+            let want = match &e.expect {
+                ExpectEntry::Decode { .. } => Ok(out.expect("output")),
+                ExpectEntry::Reject { error, offset, .. } => Err((ErrorCode::from_name(error).expect("code"), *offset)),
+            };
+            assert!(d == want && m == want, "{name}: compact::decode {:?}, SibFile::read_compact {:?}", d.map(|_| ()), m.map(|_| ()));
+            continue;
+        }
         let d = decode(&bytes, DecoderOptions::default());
         let m = SibFile::read(&bytes, &limits);
         match &e.expect {

@@ -121,6 +121,10 @@ fn every_entry_point_gives_the_expected_result() {
     for e in manifest().vectors {
         let name = &e.name;
         let bytes = read(&e.file);
+        if sibap::compact::is_compact(&bytes) {
+            compact_entry_points(&e, &bytes);
+            continue;
+        }
         let whole = decode(&bytes, DecoderOptions::default());
         let model = SibFile::read(&bytes, &Limits::default());
         let logs: Vec<(String, (Vec<Logged>, End))> = [1, 7, 64, bytes.len()]
@@ -186,6 +190,43 @@ fn every_entry_point_gives_the_expected_result() {
                     other => panic!("{name}: decode_into: {other:?}"),
                 }
             }
+        }
+    }
+}
+
+/// A compact vector (spec 14) through the compact entry points: whole, push (frames
+/// before an error counted), the model's own compact reader, the header alone.
+fn compact_entry_points(e: &sibap::conformance::Entry, bytes: &[u8]) {
+    use sibap::compact;
+    let name = &e.name;
+    assert!(e.is_compact(), "{name}: a compact file whose manifest entry does not say so");
+    let whole = compact::decode(bytes, DecoderOptions::default());
+    let model = SibFile::read_compact(bytes, &Limits::default());
+    let mut log = Vec::new();
+    let end = compact::decode_events(bytes, DecoderOptions::default(), &mut |ev| log.push(logged(ev))).map_err(|x| (x.code, x.offset));
+    let any = sibap::decode_any(bytes, DecoderOptions::default());
+    match &e.expect {
+        ExpectEntry::Decode { output, frames, dofs, .. } => {
+            let want = expected_bits(&read(output));
+            let d = whole.unwrap_or_else(|err| panic!("{name}: compact::decode rejects a valid vector: {err}"));
+            assert!(bits(&d.frames) == want, "{name}: compact::decode output differs");
+            assert_eq!((d.header.frame_count, d.header.source_dofs), (*frames, *dofs), "{name}: header");
+            let model = model.unwrap_or_else(|err| panic!("{name}: SibFile::read_compact rejects a valid vector: {err}"));
+            assert!(bits(&model.frames()) == want && model.header == d.header, "{name}: the model's compact reader differs");
+            assert_eq!(end, Ok(()), "{name}: decode_events");
+            assert!(frames_of(&log) == want, "{name}: decode_events frames differ");
+            assert_eq!((log.first(), log.last()), (Some(&Logged::Header(*frames, *dofs)), Some(&Logged::End)), "{name}: events");
+            assert_eq!(any.map(|a| bits(&a.frames)).ok(), Some(want), "{name}: decode_any");
+            assert_eq!(sibap::read_header_any(bytes, &Limits::default()).ok().as_ref(), Some(&d.header), "{name}: read_header_any");
+        }
+        ExpectEntry::Reject { error, offset, frames_before_error, .. } => {
+            let want = (ErrorCode::from_name(error).expect("a known code"), *offset);
+            assert_eq!(whole.as_ref().err().map(|x| (x.code, x.offset)), Some(want), "{name}: compact::decode");
+            assert_eq!(model.as_ref().err().map(|x| (x.code, x.offset)), Some(want), "{name}: SibFile::read_compact");
+            assert_eq!(any.as_ref().err().map(|x| (x.code, x.offset)), Some(want), "{name}: decode_any");
+            assert_eq!(end, Err(want), "{name}: decode_events");
+            let frames = log.iter().filter(|l| matches!(l, Logged::Frame(..))).count() as u32;
+            assert_eq!(frames, *frames_before_error, "{name}: decode_events: frames output before the error");
         }
     }
 }
@@ -281,7 +322,9 @@ fn with_limits(bytes: &[u8], limits: Limits, what: &str) -> End {
 #[test]
 fn every_limit_is_applied_at_its_field_and_equality_passes() {
     let mut checked = [0usize; 5];
-    for e in manifest().vectors {
+    // (Compact vectors: their limits are pinned by the x-limit-compact-* vectors; the
+    // chunk offsets here are SIB 1.x's.)
+    for e in manifest().vectors.into_iter().filter(|e| !e.is_compact()) {
         let ExpectEntry::Decode { .. } = &e.expect else { continue };
         let bytes = read(&e.file);
         let h = sibap::read_header(&bytes, &Limits::default()).unwrap();
@@ -321,9 +364,10 @@ fn every_limit_is_applied_at_its_field_and_equality_passes() {
     assert!(checked.iter().all(|&c| c >= 5), "limits exercised on too few vectors: {checked:?}");
 }
 
-/// Every valid vector: its entry, bytes, expected output (bits), `n` and `M`.
+/// Every valid SIB 1.x vector (recovery works on chunks; a compact file has one CRC
+/// and no chunks): its entry, bytes, expected output (bits), `n` and `M`.
 fn valid_vectors() -> impl Iterator<Item = (sibap::conformance::Entry, Vec<u8>, Vec<u32>, u32, usize)> {
-    manifest().vectors.into_iter().filter_map(|e| {
+    manifest().vectors.into_iter().filter(|e| !e.is_compact()).filter_map(|e| {
         let ExpectEntry::Decode { output, .. } = &e.expect else { return None };
         let bytes = read(&e.file);
         let clean = expected_bits(&read(output));
