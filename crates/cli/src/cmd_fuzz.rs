@@ -45,6 +45,10 @@ pub struct FuzzArgs {
     /// `conformance run`; skipped silently when absent).
     #[arg(long, value_name = "DIR")]
     pub suite: Option<PathBuf>,
+    /// Leave the compact vectors (spec 14, SIB 1.5) out of the seed files: for a
+    /// decoder of SIB 1.x files only, as `conformance run --skip-compact`.
+    #[arg(long)]
+    pub skip_compact: bool,
     /// Seconds the decoder may take per case.
     #[arg(long, default_value_t = 10)]
     pub timeout: u64,
@@ -114,7 +118,7 @@ pub fn fuzz(a: FuzzArgs) -> anyhow::Result<ExitCode> {
     let suite = a.suite.clone().unwrap_or_else(default_suite);
     let mut vectors = Vec::new();
     if let Ok(m) = load_manifest(&suite) {
-        for e in &m.vectors {
+        for e in m.vectors.iter().filter(|e| !(a.skip_compact && e.is_compact())) {
             if let Ok(b) = std::fs::read(suite.join(&e.file)) {
                 vectors.push(b);
             }

@@ -79,6 +79,14 @@ fn key(e: &SibError) -> (ErrorCode, u64) {
 /// change is seen by the field checks rather than by the checksum. Stops at the
 /// first chunk that runs past the end.
 pub fn fix_crcs(bytes: &mut [u8]) {
+    // A compact file (spec 14) has one CRC, over everything before its last 4 bytes.
+    if sibap::compact::is_compact(bytes) {
+        if let Some(end) = bytes.len().checked_sub(sibap::compact::CRC_BYTES).filter(|&e| e > sibap::compact::MAGIC.len()) {
+            let crc = crc32fast::hash(&bytes[..end]);
+            bytes[end..].copy_from_slice(&crc.to_le_bytes());
+        }
+        return;
+    }
     let mut at = 8usize;
     while at + 12 <= bytes.len() {
         let len = u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]) as usize;
@@ -695,16 +703,10 @@ pub fn read_with_model(bytes: &[u8], limits: Limits) -> Result<(SibFile, Reading
 /// canonical writer: the rewritten bytes are valid and read back to the same model.
 pub fn differential(data: &[u8]) {
     if sibap::compact::is_compact(data) {
-        compact_differential_checks(data);
-        if data.len() >= sibap::compact::MIN_FILE_BYTES {
-            let mut fixed = data[..data.len() - 4].to_vec();
-            let crc = crc32fast::hash(&fixed);
-            fixed.extend_from_slice(&crc.to_le_bytes());
-            compact_differential_checks(&fixed);
-        }
-        return;
+        with_fixed_crcs(data, compact_differential_checks);
+    } else {
+        with_fixed_crcs(data, differential_checks);
     }
-    with_fixed_crcs(data, differential_checks);
 }
 
 /// [`differential`] on a compact file (spec 14): `compact::decode`, which feeds the
