@@ -123,6 +123,11 @@ fn golden() -> Vec<(String, Vec<u8>)> {
     }
     for p in vectors {
         let bytes = std::fs::read(&p).unwrap();
+        // A compact file (spec 14) has no chunks, whose damage these tests predict: its
+        // own damage is tests/compact.rs's.
+        if sibap::compact::is_compact(&bytes) {
+            continue;
+        }
         // Exhaustive flips cost O(bits); keep to vectors of a reasonable size.
         if bytes.len() > 64 << 10 {
             eprintln!("NOTE: {} is over 64 KiB; exhaustive damage skipped for it", p.display());
