@@ -519,7 +519,7 @@ pub const fn expansion_bound(compact_bytes: usize) -> usize {
 // Writing
 // ---------------------------------------------------------------------------------
 
-/// How [`write`] codes the residuals of predictive segments.
+/// How [`write()`] codes the residuals of predictive segments.
 #[cfg(feature = "binrw")]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Streams {
@@ -531,7 +531,7 @@ pub enum Streams {
     Keep,
 }
 
-/// What [`write`] wrote.
+/// What [`write()`] wrote.
 #[cfg(feature = "binrw")]
 #[derive(Clone, Debug, PartialEq)]
 pub struct Written {

@@ -34,7 +34,6 @@ pub fn compact(data: &[u8]) {
 
 type Outcome = Result<Vec<u32>, (ErrorCode, u64)>;
 
-
 /// `data` with the magic in front (if it does not begin with it) and a correct CRC-32
 /// in its last 4 bytes.
 fn with_magic_and_crc(data: &[u8]) -> Vec<u8> {
