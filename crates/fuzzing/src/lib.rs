@@ -27,8 +27,8 @@ mod compact;
 pub mod gen;
 pub mod synth;
 
-pub use compact::compact;
 use arbitrary::Unstructured;
+pub use compact::compact;
 
 use crate::synth::arbitrary_file;
 use sibap::decoder::list_chunks;
@@ -559,7 +559,11 @@ fn decode_checks(data: &[u8]) {
     let compact = sibap::compact::is_compact(data);
     let bound = if compact { mem.streaming() + 2 * sibap::compact::expansion_bound(data.len()) } else { mem.streaming() };
     let report = within("validate", bound, || sibap::validator::validate_with(data, &limits));
-    let verdict = if compact { sibap::compact::decode(data, DecoderOptions::default().with_limits(limits)).map(|_| ()) } else { strict.as_ref().map(|_| ()).map_err(Clone::clone) };
+    let verdict = if compact {
+        sibap::compact::decode(data, DecoderOptions::default().with_limits(limits)).map(|_| ())
+    } else {
+        strict.as_ref().map(|_| ()).map_err(Clone::clone)
+    };
     assert_eq!(report.valid, verdict.is_ok(), "the validator and the decoder disagree on validity");
     assert!(report.issues.iter().all(|i| i.code != "E_READERS_DISAGREE"), "the validator reports a reader disagreement: {:?}", report.issues);
     if let Err(e) = &verdict {
