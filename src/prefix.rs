@@ -776,8 +776,11 @@ pub fn check_prefix_stream(
     let cache_rows = cache_rows.min(rows);
     let PrefixCache { lanes, escapes, escapes_from, rows: cached } = cache;
     *cached = cache_rows;
-    // The window copies reach 16 bytes past a column's rows.
-    lanes.clear();
+    // The window copies reach 16 bytes past a column's rows. Not cleared: every
+    // cached row of every column is written below (a model-0 column's too) before
+    // anything reads it, so only a buffer that grows is zeroed, and only where it
+    // grows (a whole-buffer zeroing cost 0.9 instructions per value on lambada).
+    // After a fault the cache holds a part of the segment and is not read.
     lanes.resize(columns.len() * cache_rows + WINDOW_RESIDUALS, 0);
     escapes.clear();
     escapes_from.clear();

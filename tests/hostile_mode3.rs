@@ -187,6 +187,54 @@ fn segments_in_the_cache_decode_exactly_on_every_path() {
     }
 }
 
+/// The decoder reuses its residual cache from segment to segment without clearing it
+/// (`check_prefix_stream`): a segment must read nothing the one before left there.
+/// The first segment codes every column with large residuals; the second, shorter,
+/// leaves some columns on model 0 (no residual at all) and others with long runs of
+/// zeros, so that a row not written for it would show the first segment's values.
+#[test]
+fn a_segment_reads_nothing_of_the_residuals_the_one_before_left() {
+    let (m, rows_a, rows_b) = (12usize, 300usize, 137usize);
+    let column = |j: usize, model: u8| ColumnCoding { step_code: 100 + j as u8, predictor: Predictor::ALL[j % 3], model };
+    let busy: Vec<ColumnCoding> = (0..m).map(|j| column(j, 200 + j as u8)).collect();
+    let quiet: Vec<ColumnCoding> = (0..m).map(|j| column(j, if j % 2 == 0 { 0 } else { 1 + j as u8 })).collect();
+    let mut next = xorshift(7);
+    let busy_q: Vec<i32> = (0..rows_a * m).map(|_| (next() % 201) as i32 - 100).collect();
+    // Quiet columns: a residual every 40 rows, zeros between; model-0 columns nothing.
+    let quiet_q: Vec<i32> = (0..rows_b * m).map(|i| if (i % m) % 2 == 1 && (i / m) % 40 == 39 { 3 } else { 0 }).collect();
+    for coder in [ResidualCoder::Prefix, ResidualCoder::Rans] {
+        let header = FileHeader {
+            version_minor: 4,
+            profile: Profile::Generic,
+            columns_sorted: true,
+            pose_masked: false,
+            index_bits: 8,
+            frame_rate: FrameRate::new(30, 1),
+            frame_count: 1 + (rows_a + rows_b) as u32,
+            source_dofs: m as u16,
+            fdf: 0,
+            segment_frames: rows_a as u16,
+            column_order: (0..m as u16).collect(),
+            initial_pose: vec![0.0; m],
+        };
+        let seg = |first: usize, rows: usize, columns: &[ColumnCoding], q: &[i32]| Segment {
+            first_frame: first as u32,
+            rows: rows as u16,
+            anchor: None,
+            table: vec![],
+            body: SegmentBody::Predictive { columns: columns.to_vec(), floats: vec![], residuals: q.to_vec(), coder },
+        };
+        let file = SibFile { header, skeleton: None, segments: vec![seg(1, rows_a, &busy, &busy_q), seg(1 + rows_a, rows_b, &quiet, &quiet_q)], ancillary: vec![] };
+        let bytes = file.write().expect("valid");
+        let want = bits(&file.frames());
+        let mut out = vec![0f32; want.len()];
+        decode_into(&bytes, &mut out, DecoderOptions::default()).unwrap();
+        assert!(bits(&out) == want, "decode_into reads the first segment's residuals ({coder:?})");
+        assert!(bits(&decode(&bytes, DecoderOptions::default()).unwrap().frames) == want, "decode ({coder:?})");
+        assert!(feed_frames(&bytes, 4096).unwrap() == want, "feed ({coder:?})");
+    }
+}
+
 /// Hostile bits inside a cached segment's stream: after each of many bit flips
 /// (CRC recomputed), `decode_into` (window tables, column-by-column reconstruction)
 /// gives the model reader's frames, or fails with its code and offset.
