@@ -73,20 +73,7 @@ fn mode3_file(rows: usize, float_scale: f32, coder: ResidualCoder) -> Vec<u8> {
     }
     // Alternating signs keep the float columns finite however large the scale.
     let floats: Vec<f32> = (0..rows * f).map(|i| if (i / f) % 2 == 0 { float_scale } else { -float_scale }).collect();
-    let header = FileHeader {
-        version_minor: 4,
-        profile: Profile::Generic,
-        columns_sorted: false,
-        pose_masked: false,
-        index_bits: 8,
-        frame_rate: FrameRate::new(30, 1),
-        frame_count: 1 + 2 * rows as u32,
-        source_dofs: m as u16,
-        fdf: f as u16,
-        segment_frames: rows as u16,
-        column_order: (0..m as u16).rev().collect(),
-        initial_pose: (0..m).map(|k| k as f32).collect(),
-    };
+    let header = generic_header(f, rows, 1 + 2 * rows, (0..m as u16).rev().collect(), (0..m).map(|k| k as f32).collect());
     let seg = |first: u32, anchor: Option<Vec<f32>>| Segment {
         first_frame: first,
         rows: rows as u16,
@@ -96,6 +83,25 @@ fn mode3_file(rows: usize, float_scale: f32, coder: ResidualCoder) -> Vec<u8> {
     };
     let file = SibFile { header, skeleton: None, segments: vec![seg(1, None), seg(1 + rows as u32, Some(vec![0.5; m]))], ancillary: vec![] };
     file.write().expect("valid")
+}
+
+/// A SIB 1.4 header of the generic profile at 30 fps, `index_bits` 8, pose not masked:
+/// `M` and `m` are the column order's length, `COLUMNS_SORTED` set when it increases.
+fn generic_header(fdf: usize, segment_frames: usize, frames: usize, column_order: Vec<u16>, initial_pose: Vec<f32>) -> FileHeader {
+    FileHeader {
+        version_minor: 4,
+        profile: Profile::Generic,
+        columns_sorted: column_order.windows(2).all(|w| w[0] < w[1]),
+        pose_masked: false,
+        index_bits: 8,
+        frame_rate: FrameRate::new(30, 1),
+        frame_count: frames as u32,
+        source_dofs: column_order.len() as u16,
+        fdf: fdf as u16,
+        segment_frames: segment_frames as u16,
+        column_order,
+        initial_pose,
+    }
 }
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -203,20 +209,7 @@ fn a_segment_reads_nothing_of_the_residuals_the_one_before_left() {
     // Quiet columns: a residual every 40 rows, zeros between; model-0 columns nothing.
     let quiet_q: Vec<i32> = (0..rows_b * m).map(|i| if (i % m) % 2 == 1 && (i / m) % 40 == 39 { 3 } else { 0 }).collect();
     for coder in [ResidualCoder::Prefix, ResidualCoder::Rans] {
-        let header = FileHeader {
-            version_minor: 4,
-            profile: Profile::Generic,
-            columns_sorted: true,
-            pose_masked: false,
-            index_bits: 8,
-            frame_rate: FrameRate::new(30, 1),
-            frame_count: 1 + (rows_a + rows_b) as u32,
-            source_dofs: m as u16,
-            fdf: 0,
-            segment_frames: rows_a as u16,
-            column_order: (0..m as u16).collect(),
-            initial_pose: vec![0.0; m],
-        };
+        let header = generic_header(0, rows_a, 1 + rows_a + rows_b, (0..m as u16).collect(), vec![0.0; m]);
         let seg = |first: usize, rows: usize, columns: &[ColumnCoding], q: &[i32]| Segment {
             first_frame: first as u32,
             rows: rows as u16,
@@ -224,7 +217,8 @@ fn a_segment_reads_nothing_of_the_residuals_the_one_before_left() {
             table: vec![],
             body: SegmentBody::Predictive { columns: columns.to_vec(), floats: vec![], residuals: q.to_vec(), coder },
         };
-        let file = SibFile { header, skeleton: None, segments: vec![seg(1, rows_a, &busy, &busy_q), seg(1 + rows_a, rows_b, &quiet, &quiet_q)], ancillary: vec![] };
+        let file =
+            SibFile { header, skeleton: None, segments: vec![seg(1, rows_a, &busy, &busy_q), seg(1 + rows_a, rows_b, &quiet, &quiet_q)], ancillary: vec![] };
         let bytes = file.write().expect("valid");
         let want = bits(&file.frames());
         let mut out = vec![0f32; want.len()];
